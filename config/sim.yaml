@@ -10,3 +10,4 @@
     command_timeout: 0.05   # [s] realtime: zero current when no command for this long
     stall_timeout: 0.2      # [s] lockstep: republish joint_states and /clock after a stall
     joint_name: knee
+    diagnostics_rate_hz: 2.0  # [Hz] /diagnostics (steady clock), plus one at start and end

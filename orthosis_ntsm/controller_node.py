@@ -28,8 +28,6 @@ import time
 from typing import Mapping, NamedTuple, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from diagnostic_msgs.msg import DiagnosticStatus
-from diagnostic_msgs.msg import KeyValue
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -44,7 +42,11 @@ from trajectory_msgs.msg import JointTrajectory
 
 from orthosis_ntsm import ros_node_main
 from orthosis_ntsm import ros_params
+from orthosis_ntsm.ros_diagnostics import DIAGNOSTICS
+from orthosis_ntsm.ros_diagnostics import status_array
+from orthosis_ntsm.ros_drain import create_draining_subscription
 from orthosis_ntsm.ros_qos import DATA_QOS
+from orthosis_ntsm.ros_ticker import ClockTicker
 from orthosis_ntsm.controllers import Controller
 from orthosis_ntsm.controllers import gain_names
 from orthosis_ntsm.errors import ParameterError
@@ -69,7 +71,6 @@ from orthosis_ntsm.topics import REFERENCE
 
 NODE_NAME = 'ntsm_controller'
 ESTOP = 'estop'
-DIAGNOSTICS = '/diagnostics'
 ENABLE_SERVICE = '~/enable'
 
 NODE_PARAMS: tuple[ParamSpec, ...] = (
@@ -251,11 +252,13 @@ class ControllerNode(Node):
         self._state_pub = self.create_publisher(
             Float64MultiArray, CONTROLLER_STATE, COMMAND_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
-        self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, INPUT_QOS)
-        self.create_subscription(JointTrajectory, REFERENCE, self._on_reference, INPUT_QOS)
-        self.create_subscription(Bool, ESTOP, self._on_estop, INPUT_QOS)
+        create_draining_subscription(
+            self, JointState, JOINT_STATES, self._on_joint_state, INPUT_QOS)
+        create_draining_subscription(
+            self, JointTrajectory, REFERENCE, self._on_reference, INPUT_QOS)
+        create_draining_subscription(self, Bool, ESTOP, self._on_estop, INPUT_QOS)
         self.create_service(SetBool, ENABLE_SERVICE, self._on_enable)
-        self._timer = self.create_timer(1.0 / float(values['rate_hz']), self._on_timer)
+        self._ticker = ClockTicker(self, 1.0 / float(values['rate_hz']), self._on_timer)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diagnostics_timer = self.create_timer(
             1.0 / float(values['diagnostics_rate_hz']), self._on_diagnostics,
@@ -347,8 +350,7 @@ class ControllerNode(Node):
         if values['rate_hz'] != previous['rate_hz']:
             period = 1.0 / float(values['rate_hz'])
             self._supervisor.stats = TickStats(period)
-            self.destroy_timer(self._timer)
-            self._timer = self.create_timer(period, self._on_timer)
+            self._ticker.set_period(period)
             self.destroy_timer(self._stall_timer)
             self._stall_timer = self.create_timer(
                 min(STALL_CHECK_PERIOD, period), self._on_stall_check, clock=self._steady)
@@ -623,24 +625,15 @@ class ControllerNode(Node):
 
     def diagnostics_message(self) -> DiagnosticArray:
         """Return the DiagnosticArray of the safety layer and the control loop."""
-        now_msg = self.get_clock().now().to_msg()
         report = self._supervisor.diagnostics(self._now())
-        values = [KeyValue(key=key, value=value) for key, value in report.values]
-        values += [KeyValue(key=key, value=str(count)) for key, count in self.counters.items()]
-        values += [KeyValue(key='law', value=str(self._values['law'])),
-                   KeyValue(key='rate_hz', value=f"{self._values['rate_hz']:g}"),
-                   KeyValue(key='joint_name', value=str(self._values['joint_name'])),
-                   KeyValue(key='clock', value='sim time' if self._lockstep else 'system'),
-                   KeyValue(key='answer_max_ms', value=f'{self.answer_max * 1e3:.3f}'),
-                   KeyValue(key='stall_timeout_s',
-                            value=f"{self._values['stall_timeout']:g}")]
-        status = DiagnosticStatus(
-            level=bytes([report.level]), name=f'{self.get_fully_qualified_name()}: safety',
-            message=report.message, hardware_id=str(self._values['joint_name']),
-            values=values)
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = now_msg
-        return array
+        values = list(report.values) + list(self.counters.items()) + [
+            ('law', self._values['law']), ('rate_hz', f"{self._values['rate_hz']:g}"),
+            ('joint_name', self._values['joint_name']),
+            ('clock', 'sim time' if self._lockstep else 'system'),
+            ('answer_max_ms', f'{self.answer_max * 1e3:.3f}'),
+            ('stall_timeout_s', f"{self._values['stall_timeout']:g}")]
+        return status_array(self, 'safety', report.level, report.message,
+                            str(self._values['joint_name']), values)
 
     def _log_events(self) -> None:
         """Log each new safety event once; publish the diagnostics at once after any."""

@@ -8,7 +8,9 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   moves them; the bag holds the resolved names.
 - Subscribes to each topic once a publisher appears (graph polled every
   ``poll_period`` on the steady clock), with serialized subscriptions (``raw=True``):
-  the CDR bytes go to the bag as received, with no decode and re-encode.
+  the CDR bytes go to the bag as received, with no decode and re-encode. Each callback
+  drains its reader (:mod:`orthosis_ntsm.ros_drain`), and closing writes what the readers
+  still hold, so no message that reached the recorder is left out.
 - QoS: the subscription is compatible with every publisher found (best effort if any
   publisher is best effort, transient local only if all are; keep last ``depth``); the
   publishers' offered QoS profiles are stored in the bag's metadata.
@@ -27,7 +29,7 @@ import argparse
 from datetime import datetime
 import importlib
 import sys
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -45,6 +47,8 @@ from rosbags.interfaces import (
 from orthosis_ntsm import ros_node_main
 from orthosis_ntsm.bag_writer import BagWriter, STORAGES
 from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.ros_drain import create_draining_subscription
+from orthosis_ntsm.ros_drain import drain
 from orthosis_ntsm.topics import CONTRACT
 
 NODE_NAME = 'bag_recorder'
@@ -126,6 +130,7 @@ class BagRecorder(Node):
         self._writer.open()
         self._subscriptions_by_topic: dict[str, Any] = {}
         self._skipped: set[str] = set()
+        self._drains: list[Callable[[], int]] = []
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
@@ -168,15 +173,19 @@ class BagRecorder(Node):
         clock = self.get_clock()
         writer = self._writer
 
-        def on_message(data: bytes) -> None:
+        def write(data: bytes) -> None:
             writer.write(conn, clock.now().nanoseconds, data)
 
-        self._subscriptions_by_topic[topic] = self.create_subscription(
-            cls, topic, on_message, compatible_qos(profiles), raw=True)
+        subscription = create_draining_subscription(
+            self, cls, topic, write, compatible_qos(profiles), raw=True)
+        self._subscriptions_by_topic[topic] = subscription
+        self._drains.append(lambda: drain(subscription, write))
         self.get_logger().info(f'recording {topic} ({msgtype})')
 
     def close(self) -> str:
-        """Close the bag completely (summary, footer, metadata.yaml); return a summary."""
+        """Write what the subscriptions still hold, close the bag completely; return a summary."""
+        for drain_one in self._drains:
+            drain_one()
         counts = self._writer.counts
         self._writer.close()
         return f'closed {self._writer.path}: {sum(counts.values())} messages {counts}'
@@ -216,9 +225,8 @@ def main(args: Sequence[str] | None = None) -> None:
     def close(node: 'BagRecorder') -> None:
         print(f'{NODE_NAME}: {node.close()}', file=sys.stderr)
 
-    # The SingleThreadedExecutor always (see ros_node_main): off the critical path anyway.
     ros_node_main.run(NODE_NAME, lambda opts: BagRecorder(parameter_overrides=overrides(opts)),
-                      build_parser().parse_args, args, close, events=False)
+                      build_parser().parse_args, args, close)
 
 
 if __name__ == '__main__':

@@ -3,16 +3,14 @@
 """
 The ``main()`` every node of the package shares, in the ros2/demos pattern.
 
-Nodes on the wall clock spin on rclpy's EventsExecutor: at 1 kHz it keeps the timer
-period p99 near 1014 us against 1149 us for the SingleThreadedExecutor (design.md
-section 8), and a two-process command/state loop ran at 2.8x real time against 0.55x.
-Its ``spin()`` dispatches nothing in rclpy 7.1.6, so this loops on ``spin_once``.
-
-Nodes on sim time keep the SingleThreadedExecutor: with the EventsExecutor their sim-time
-timers fired twice for one /clock value, or not at all for a second, after the simulator
-republished a stalled /clock (seen in 2 of 8 lock-step runs), which breaks the
-one-command-per-period protocol. The recorder keeps it too: on the EventsExecutor it lost
-bursts of messages under load.
+Every node spins on rclpy's EventsExecutor: at 1 kHz it keeps the timer period p99 near
+1014 us against 1149 us for the SingleThreadedExecutor (design.md section 8), and it
+roughly halves the CPU time per message, which is what bounds a lock-step run (four
+processes on two cores). Its ``spin()`` dispatches nothing in rclpy 7.1.6, so this loops
+on ``spin_once``. Its timers manager does not support a simulation clock
+(ros2/rclcpp#2457; here timers fired twice for one /clock value, or not for a second),
+so the periodic work of a node on sim time runs from a clock jump callback instead
+(:class:`orthosis_ntsm.ros_ticker.ClockTicker`).
 """
 
 from __future__ import annotations
@@ -39,15 +37,8 @@ def uses_sim_time(node: Node) -> bool:
     return bool(node.get_parameter('use_sim_time').value)
 
 
-def spin(node: Node, events: bool | None = None) -> None:
-    """
-    Spin ``node`` until its context shuts down.
-
-    ``events=None`` picks the EventsExecutor for a node on the wall clock and the
-    SingleThreadedExecutor for one on sim time.
-    """
-    if events is None:
-        events = not uses_sim_time(node)
+def spin(node: Node, events: bool = True) -> None:
+    """Spin ``node`` on the EventsExecutor (or the SingleThreadedExecutor) until shutdown."""
     executor = (EventsExecutor(context=node.context) if events
                 else SingleThreadedExecutor(context=node.context))
     executor.add_node(node)
@@ -61,6 +52,9 @@ def spin(node: Node, events: bool | None = None) -> None:
                 if node.context.ok():
                     raise
     finally:
+        # Detach first: a node still attached to an EventsExecutor stays "in use", and
+        # destroy_node() then waits for it (one such hang, at 100 % CPU, was seen).
+        executor.remove_node(node)
         executor.shutdown()
 
 
@@ -80,7 +74,7 @@ def node_options(name: str, description: str, specs: Sequence[ParamSpec],
 def run(name: str, make_node: Callable[[object], Node],
         parse_args: Callable[[Sequence[str]], object],
         args: Sequence[str] | None = None,
-        on_exit: Callable[[Node], None] | None = None, events: bool | None = None) -> None:
+        on_exit: Callable[[Node], None] | None = None, events: bool = True) -> None:
     """
     Parse our options, start rclpy, spin the node, and always shut down cleanly.
 

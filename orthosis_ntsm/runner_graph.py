@@ -21,6 +21,7 @@ import importlib
 import time
 from typing import Callable, Iterable
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import GetParameters
 from rcl_interfaces.srv import ListParameters
 import rclpy
@@ -32,10 +33,11 @@ from rclpy.qos import QoSCompatibility
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from rclpy.task import Future
-from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from orthosis_ntsm.errors import OrthosisError
+from orthosis_ntsm.ros_diagnostics import DIAGNOSTICS
+from orthosis_ntsm.ros_diagnostics import values_of
 from orthosis_ntsm.topics import CONTRACT
 
 RECHECK_PERIOD = 0.05
@@ -64,7 +66,7 @@ def _fqn(namespace: str, name: str) -> str:
 
 
 class RunnerNode(Node):
-    """The runner's node: waits for the graph, starts the sim, follows /clock."""
+    """The runner's node: waits for the graph, starts the sim, follows its status."""
 
     def __init__(self, namespace: str = '/') -> None:
         """Create the node (wall clock, no parameters of interest) in ``namespace``."""
@@ -72,9 +74,7 @@ class RunnerNode(Node):
         self.graph_event = self.create_guard_condition(self._on_graph_event)
         self._waiter: Future | None = None
         self._check: Callable[[], list[str]] | None = None
-        self.clock_ns: int | None = None
-        self._clock_callbacks: list[Callable[[int], None]] = []
-        self._clock_sub = None
+        self._status_subs: list = []
 
     # -- graph ---------------------------------------------------------------------------
 
@@ -182,24 +182,25 @@ class RunnerNode(Node):
         return {name: parameter_value_to_python(value)
                 for name, value in zip(names, got.values)}
 
-    # -- clock ---------------------------------------------------------------------------
+    # -- simulator status ----------------------------------------------------------------
 
-    def follow_clock(self, callback: Callable[[int], None]) -> None:
-        """Call ``callback(ns)`` on every /clock message (best effort, depth 1)."""
-        self._clock_callbacks.append(callback)
-        if self._clock_sub is None:
-            self._clock_sub = self.create_subscription(
-                Clock, '/clock', self._on_clock,
-                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    def follow_status(self, node_fqn: str, callback: Callable[[dict[str, str]], None]) -> None:
+        """Call ``callback(values)`` on each /diagnostics status of the node ``node_fqn``."""
+        prefix = f'{node_fqn}: '
 
-    def _on_clock(self, msg: Clock) -> None:
-        self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        for callback in self._clock_callbacks:
-            callback(self.clock_ns)
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if status.name.startswith(prefix):
+                    callback(values_of(status))
+
+        self._status_subs.append(self.create_subscription(
+            DiagnosticArray, DIAGNOSTICS, on_diagnostics, 10))
 
 
 def _message_class(topic: str) -> type:
     """Return the message class of a contract topic given by its absolute name."""
+    if topic == DIAGNOSTICS:
+        return DiagnosticArray
     base = topic.rsplit('/', 1)[-1]
     type_name = CONTRACT['/clock' if topic == '/clock' else base]
     package, _, message = type_name.split('/')

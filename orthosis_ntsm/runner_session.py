@@ -28,6 +28,7 @@ from orthosis_ntsm.runner_graph import RunnerNode
 from orthosis_ntsm.runner_procs import NodeProcess
 from orthosis_ntsm.runner_procs import NodeSpec
 from orthosis_ntsm.runner_procs import stop
+from orthosis_ntsm.ros_diagnostics import DIAGNOSTICS
 from orthosis_ntsm.topics import CLOCK
 from orthosis_ntsm.topics import CONTROLLER_STATE
 from orthosis_ntsm.topics import CURRENT_COMMAND
@@ -86,6 +87,8 @@ class Session:
         self.interrupted = False
         self._future: Future | None = None
         self.node: RunnerNode | None = None
+        self._status: dict[str, str] | None = None
+        self._status_handler: Callable[[dict[str, str]], None] | None = None
 
     # -- events ------------------------------------------------------------------------
 
@@ -157,6 +160,12 @@ class Session:
                                    'log': str(p.log_path)} for key, p in self.procs.items()}
         links = expected_links(self.args.namespace, self.lockstep)
         sim_fqn = links[0].publisher
+        if self.lockstep:
+            # The simulator's status (2 Hz, and at once when it reaches the duration) is
+            # how the runner follows a lock-step run: a /clock subscription would add a
+            # 1 kHz reader to the loop.
+            self.node.follow_status(sim_fqn, self._on_status)
+            links.append(Link(DIAGNOSTICS, sim_fqn, self.node.get_fully_qualified_name()))
         took = self.node.wait_for_graph(executor, links, [f'{sim_fqn}/start'], self.alive,
                                         GRAPH_TIMEOUT)
         self.log(f'graph connected in {took:.2f} s ({len(links)} links)')
@@ -178,25 +187,28 @@ class Session:
         manifest['parameters'].update(self.parameters(executor))
         return 0
 
+    def _on_status(self, values: dict[str, str]) -> None:
+        self._status = values
+        if self._status_handler is not None:
+            self._status_handler(values)
+
     def _follow(self, executor, wall_start: float) -> None:
         """Return when the run has lasted its duration; raise RunError if it fails."""
         self._future = Future()
-        end_ns = round((self.time_origin + self.duration) * 1e9)
-        origin_ns = round(self.time_origin * 1e9)
-        state = {'second': 0, 'clock': None, 'moved': time.monotonic()}
+        state = {'second': 0, 't': None, 'moved': time.monotonic()}
 
         def report(t: float) -> None:
             wall = time.monotonic() - wall_start
             self.log(f't = {t:.0f} s / {self.duration:g} s ({t / wall:.2f}x real time)')
 
-        def on_clock(ns: int) -> None:
-            if ns != state['clock']:
-                state['clock'], state['moved'] = ns, time.monotonic()
-            t = (ns - origin_ns) / 1e9
+        def on_status(values: dict[str, str]) -> None:
+            t = float(values.get('t', 'nan'))
+            if t != state['t']:
+                state['t'], state['moved'] = t, time.monotonic()
             while state['second'] + 1 <= t and state['second'] + 1 < self.duration:
                 state['second'] += 1
                 report(state['second'])
-            if ns >= end_ns and not self._future.done():
+            if values.get('phase') == 'finished' and not self._future.done():
                 self._future.set_result(True)
 
         def on_wall() -> None:
@@ -204,7 +216,7 @@ class Session:
             if self.lockstep:
                 if time.monotonic() - state['moved'] > STALL_LIMIT:
                     self._future.set_exception(RunError(
-                        f'/clock has not moved for {STALL_LIMIT:g} s'))
+                        f'simulated time has not moved for {STALL_LIMIT:g} s'))
                 return
             if elapsed >= self.duration:
                 if not self._future.done():
@@ -212,12 +224,12 @@ class Session:
             else:
                 report(elapsed)
 
-        timers = []
+        timers = [self.node.create_timer(1.0, on_wall)]
         if self.lockstep:
-            self.node.follow_clock(on_clock)
-            timers.append(self.node.create_timer(1.0, on_wall))
+            self._status_handler = on_status
+            if self._status is not None:
+                on_status(self._status)   # the simulator may have finished already
         else:
-            timers.append(self.node.create_timer(1.0, on_wall))
             timers.append(self.node.create_timer(self.duration, on_wall))
         self._on_alarm()
         try:
@@ -225,6 +237,7 @@ class Session:
                 executor.spin_once(timeout_sec=1.0)
             self._future.result()
         finally:
+            self._status_handler = None
             for timer in timers:
                 self.node.destroy_timer(timer)
 

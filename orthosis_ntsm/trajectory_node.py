@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from orthosis_ntsm import ros_node_main
 from orthosis_ntsm import ros_params
 from orthosis_ntsm.ros_qos import DATA_QOS
+from orthosis_ntsm.ros_ticker import ClockTicker
 from orthosis_ntsm.params import ParamSpec
 from orthosis_ntsm.params import TRAJECTORY_PARAMS
 from orthosis_ntsm.params import Value
@@ -72,7 +73,7 @@ class TrajectoryPublisher(Node):
         self._changed: set[str] = set()
         self._gate = ros_params.ParameterGate(self, SPECS, make_reference, self._changed.update)
         self._publisher = self.create_publisher(JointTrajectory, REFERENCE, REFERENCE_QOS)
-        self._timer = self.create_timer(1.0 / float(values['rate_hz']), self._tick)
+        self._ticker = ClockTicker(self, 1.0 / float(values['rate_hz']), self._tick)
         self.published = 0
         """Number of references published (for tests and diagnostics)."""
 
@@ -92,8 +93,7 @@ class TrajectoryPublisher(Node):
             self._origin_ns = None
             self._next_ns = None
         if 'rate_hz' in changed and values['rate_hz'] != self._values['rate_hz']:
-            self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / float(values['rate_hz']), self._tick)
+            self._ticker.set_period(1.0 / float(values['rate_hz']))
             self._next_ns = None
         self._values = values
 

@@ -32,7 +32,10 @@ import math
 import time
 from typing import Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
@@ -43,6 +46,11 @@ from std_srvs.srv import Trigger
 
 from orthosis_ntsm import ros_node_main
 from orthosis_ntsm import ros_params
+from orthosis_ntsm.ros_diagnostics import DIAGNOSTICS
+from orthosis_ntsm.ros_diagnostics import OK
+from orthosis_ntsm.ros_diagnostics import status_array
+from orthosis_ntsm.ros_diagnostics import WARN
+from orthosis_ntsm.ros_drain import create_draining_subscription
 from orthosis_ntsm.ros_qos import DATA_QOS
 from orthosis_ntsm.params import ParamSpec
 from orthosis_ntsm.topics import CLOCK
@@ -76,6 +84,9 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
               'lockstep: republish the last joint_states and /clock after this long without '
               'a command (wall clock)', low=0.0, high=60.0, low_open=True),
     ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into joint_states'),
+    ParamSpec('diagnostics_rate_hz', 2.0, 'Hz',
+              'rate of /diagnostics (steady clock); one also goes out at start and at the end',
+              low=0.1, high=100.0),
 )
 """Every parameter of the simulator node (config/sim.yaml holds the same defaults)."""
 
@@ -122,8 +133,13 @@ class OrthosisSim(Node):
         self._human_pub = self.create_publisher(Float64, HUMAN_TORQUE, DATA_QOS)
         self._clock_pub = (self.create_publisher(Clock, CLOCK, CLOCK_QOS)
                            if self.mode == 'lockstep' else None)
-        self.create_subscription(Float64, CURRENT_COMMAND, self._on_command, DATA_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        create_draining_subscription(self, Float64, CURRENT_COMMAND, self._on_command, DATA_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
+        self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self._diagnostics_timer = self.create_timer(
+            1.0 / float(values['diagnostics_rate_hz']), self.publish_diagnostics,
+            clock=self._steady)
         self._tick_timer = None
         self._stall_timer = None
         self.get_logger().info(
@@ -148,6 +164,11 @@ class OrthosisSim(Node):
         values = ros_params.read(self, SIM_PARAMS)
         self._duration = float(values['duration'])
         self._command_timeout = float(values['command_timeout'])
+        if 'diagnostics_rate_hz' in names:
+            self.destroy_timer(self._diagnostics_timer)
+            self._diagnostics_timer = self.create_timer(
+                1.0 / float(values['diagnostics_rate_hz']), self.publish_diagnostics,
+                clock=self._steady)
         if 'stall_timeout' in names:
             self._stall_timeout = float(values['stall_timeout'])
             if self._stall_timer is not None:
@@ -197,6 +218,7 @@ class OrthosisSim(Node):
             f'started {self.mode} at t0 = {self._origin_ns / 1e9:.9f} s'
             + (f', duration {self._duration:g} s' if self._duration > 0.0 else ''))
         self._publish_state()
+        self.publish_diagnostics()
 
     # -- lock-step -----------------------------------------------------------------------
 
@@ -277,6 +299,27 @@ class OrthosisSim(Node):
         self.get_logger().info(
             f'duration {self._duration:g} s reached at t = {self.time_ns / 1e9:.9f} s '
             f'after {self._steps} steps; no further stepping')
+        self.publish_diagnostics()
+
+    @property
+    def phase(self) -> str:
+        """Return 'waiting' (for ~/start), 'running' or 'finished'."""
+        return 'finished' if self.finished else 'running' if self.started else 'waiting'
+
+    def publish_diagnostics(self) -> None:
+        """Publish the simulator's status on /diagnostics."""
+        level = WARN if self.mode == 'realtime' and self.started and self._timed_out else OK
+        message = {'waiting': 'waiting for ~/start', 'running': f'{self.mode} running',
+                   'finished': 'duration reached'}[self.phase]
+        if level == WARN:
+            message += f'; no command for {self._command_timeout:g} s, applying 0 A'
+        values = (('phase', self.phase), ('mode', self.mode), ('scenario', self.core.name),
+                  ('t', f'{self.scenario_time:.9f}'), ('time_ns', self.time_ns),
+                  ('steps', self._steps), ('duration', f'{self._duration:g}'),
+                  ('commands', self.commands), ('rejected', self.rejected),
+                  ('stalls', self.stalls))
+        self._diagnostics_pub.publish(status_array(self, 'simulator', level, message,
+                                                   self.joint_name, values))
 
     def joint_state(self) -> JointState:
         """Return the joint_states message of the current state."""

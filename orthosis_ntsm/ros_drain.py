@@ -1,0 +1,49 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Subscriptions that take every message waiting, not just the one the executor announced.
+
+The EventsExecutor takes as many messages as the middleware reported events for, and
+under load Fast DDS reports fewer than arrived. The rest then wait in the reader until
+the next message comes: a recorder loses the last ones of a run (seen: the last 23
+joint_states of a loaded 3 s lock-step run), and a lock-step node answers one message
+late. A draining subscription's callback runs once per message, in arrival order, for
+every message in the reader.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from rclpy.exceptions import InvalidHandle
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
+
+
+def drain(subscription: Subscription, callback: Callable[[Any], None]) -> int:
+    """Call ``callback(msg)`` for every message ``subscription`` holds; return how many."""
+    count = 0
+    try:
+        with subscription.handle:
+            while (taken := subscription.handle.take_message(
+                    subscription.msg_type, subscription.raw)) is not None:
+                callback(taken[0])
+                count += 1
+    except InvalidHandle:
+        pass   # destroyed meanwhile
+    return count
+
+
+def create_draining_subscription(node: Node, msg_type: type, topic: str,
+                                 callback: Callable[[Any], None], qos: QoSProfile | int,
+                                 raw: bool = False) -> Subscription:
+    """Return ``node.create_subscription(...)`` whose callback also drains the reader."""
+    subscription: Subscription | None = None
+
+    def on_message(msg: Any) -> None:
+        callback(msg)
+        drain(subscription, callback)
+
+    subscription = node.create_subscription(msg_type, topic, on_message, qos, raw=raw)
+    return subscription
