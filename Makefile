@@ -19,6 +19,10 @@ ifndef ROS_DOMAIN_ID
 ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 90 + 10 )))
 endif
 export ROS_DOMAIN_ID
+# The package's Fast DDS profile (discovery of nodes that start together in ~0.7 s, not
+# ~3.7 s; see the file). One of your own, set in the environment, wins.
+FASTRTPS_DEFAULT_PROFILES_FILE ?= $(CURDIR)/orthosis_ntsm/fastdds_profile.xml
+export FASTRTPS_DEFAULT_PROFILES_FILE
 
 # pip on this kind of machine warns about its extra local indexes; drop only those lines.
 # (Errors still show and still fail the recipe: pipefail. The editable install runs with

@@ -56,6 +56,7 @@ setup(
     name=PACKAGE_NAME,
     version=read_version(),
     packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
+    package_data={'orthosis_ntsm': ['fastdds_profile.xml']},
     data_files=[entry for entry in DATA_FILES if entry[1]],
     install_requires=['setuptools'],
     zip_safe=True,

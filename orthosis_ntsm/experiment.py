@@ -28,6 +28,7 @@ from typing import Sequence
 from orthosis_ntsm import runner_manifest
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import LAWS
+from orthosis_ntsm.ros_env import localhost_env
 from orthosis_ntsm.runner_procs import NodeSpec
 
 TIME_ORIGIN = 1.0
@@ -128,10 +129,7 @@ def fresh_domain_id() -> int:
 
 def node_env(domain_id: int) -> dict[str, str]:
     """Return the environment of every node: LOCALHOST discovery, the run's domain."""
-    env = dict(os.environ)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env.pop('ROS_STATIC_PEERS', None)
+    env = localhost_env(os.environ, domain_id)
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
@@ -188,8 +186,7 @@ def run(args: argparse.Namespace) -> int:
         raise OrthosisError(f'--domain-id must lie in [0, 232], got {domain_id}')
     log_dir = args.out / 'logs'
     log_dir.mkdir(parents=True, exist_ok=True)
-    os.environ.update({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-                       'ROS_DOMAIN_ID': str(domain_id)})
+    os.environ.update(localhost_env(os.environ, domain_id))   # the runner's participant too
     os.environ.pop('ROS_STATIC_PEERS', None)
     from orthosis_ntsm.runner_session import Session
 

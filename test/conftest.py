@@ -9,6 +9,8 @@ from typing import Iterator
 
 import pytest
 
+from orthosis_ntsm.ros_env import localhost_env
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 # Domain ids used here: 1..100 (0 is everybody's default; Fast DDS' port formula allows
@@ -16,8 +18,10 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 DOMAIN_LOW = 1
 DOMAIN_HIGH = 100
 
-# No DDS traffic off the loopback, whatever the shell says (design.md section 7).
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+# No DDS traffic off the loopback, whatever the shell says (design.md section 7); and the
+# package's Fast DDS profile (faster discovery), inherited by every process a test starts.
+os.environ.update(localhost_env(os.environ))
+os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.setdefault(
     'ROS_DOMAIN_ID', str(DOMAIN_LOW + os.getpid() % (DOMAIN_HIGH - DOMAIN_LOW + 1)))
 SESSION_DOMAIN_ID = int(os.environ['ROS_DOMAIN_ID'])
