@@ -94,7 +94,7 @@ late by more than half the timeout) is not taken for one; the stall must be seen
 checks in a row, so a joint state already waiting in the executor is taken first."""
 
 STALL_CHECK_PERIOD = 0.005
-"""Period of the steady-clock stall check [s] (200 Hz; at most the control period)."""
+"""Period of the steady-clock stall check [s] (200 Hz, whatever the control rate)."""
 
 SPECS: tuple[ParamSpec, ...] = (
     CONTROLLER_PARAMS + NTSM_PARAMS + PID_PARAMS + SAFETY_PARAMS + NODE_PARAMS)
@@ -270,8 +270,7 @@ class ControllerNode(Node):
         self._strikes = 0
         self._zero_timer = None
         self._stall_timer = self.create_timer(
-            min(STALL_CHECK_PERIOD, 1.0 / float(values['rate_hz'])), self._on_stall_check,
-            clock=self._steady)
+            STALL_CHECK_PERIOD, self._on_stall_check, clock=self._steady)
         clock = 'lock-step (sim time)' if self._lockstep else 'real time'
         autostart = ' (autostart on the first valid joint state)' if values['autostart'] else ''
         self.get_logger().info(
@@ -351,9 +350,6 @@ class ControllerNode(Node):
             period = 1.0 / float(values['rate_hz'])
             self._supervisor.stats = TickStats(period)
             self._ticker.set_period(period)
-            self.destroy_timer(self._stall_timer)
-            self._stall_timer = self.create_timer(
-                min(STALL_CHECK_PERIOD, period), self._on_stall_check, clock=self._steady)
             if self._zero_timer is not None:
                 self.destroy_timer(self._zero_timer)
                 self._zero_timer = self.create_timer(period, self._on_zero_timer,

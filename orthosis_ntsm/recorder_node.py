@@ -45,6 +45,7 @@ from rosbags.interfaces import (
 )
 
 from orthosis_ntsm import ros_node_main
+from orthosis_ntsm.ros_node_main import BatchingExecutor
 from orthosis_ntsm.bag_writer import BagWriter, STORAGES
 from orthosis_ntsm.errors import ParameterError
 from orthosis_ntsm.ros_drain import create_draining_subscription
@@ -54,6 +55,8 @@ from orthosis_ntsm.topics import CONTRACT
 NODE_NAME = 'bag_recorder'
 DEFAULT_DEPTH = 1000
 """Subscription queue depth: 1 s of a 1 kHz topic."""
+BATCH_PERIOD = 0.01
+"""The recorder takes its messages in batches, at most every 10 ms (see BatchingExecutor)."""
 
 
 def _qos_time(duration: Any) -> QosTime:
@@ -226,7 +229,8 @@ def main(args: Sequence[str] | None = None) -> None:
         print(f'{NODE_NAME}: {node.close()}', file=sys.stderr)
 
     ros_node_main.run(NODE_NAME, lambda opts: BagRecorder(parameter_overrides=overrides(opts)),
-                      build_parser().parse_args, args, close)
+                      build_parser().parse_args, args, close,
+                      lambda context: BatchingExecutor(context=context, pace=BATCH_PERIOD))
 
 
 if __name__ == '__main__':

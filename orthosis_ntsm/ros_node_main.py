@@ -17,10 +17,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from typing import Callable, Sequence
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.context import Context
+from rclpy.executors import Executor
 from rclpy.executors import ExternalShutdownException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -37,10 +40,39 @@ def uses_sim_time(node: Node) -> bool:
     return bool(node.get_parameter('use_sim_time').value)
 
 
-def spin(node: Node, events: bool = True) -> None:
-    """Spin ``node`` on the EventsExecutor (or the SingleThreadedExecutor) until shutdown."""
-    executor = (EventsExecutor(context=node.context) if events
-                else SingleThreadedExecutor(context=node.context))
+class BatchingExecutor(SingleThreadedExecutor):
+    """
+    A SingleThreadedExecutor that waits for work at most once every ``pace`` seconds.
+
+    For a node whose callbacks drain their readers (:mod:`orthosis_ntsm.ros_drain`) and
+    that is off every control loop, such as the recorder: one wait then serves about
+    ``pace`` x 1 kHz messages per topic, instead of one wake-up of the process per
+    message. The readers' history (1000 messages) covers the pause many times over.
+    """
+
+    def __init__(self, *, context=None, pace: float = 0.01) -> None:
+        """Create the executor; ``pace`` [s] is the shortest time between two waits."""
+        super().__init__(context=context)
+        self.pace = pace
+        self._waited = 0.0
+
+    def _wait_for_ready_callbacks(self, *args, **kwargs):
+        # rclpy's generator of the ready callbacks of one wait; pause before the wait.
+        pause = self._waited + self.pace - time.monotonic()
+        if pause > 0.0:
+            time.sleep(pause)
+        self._waited = time.monotonic()
+        yield from super()._wait_for_ready_callbacks(*args, **kwargs)
+
+
+def events_executor(context: Context) -> Executor:
+    """Return rclpy's EventsExecutor on ``context`` (the default of :func:`spin`)."""
+    return EventsExecutor(context=context)
+
+
+def spin(node: Node, make_executor: Callable[[Context], Executor] = events_executor) -> None:
+    """Spin ``node`` on ``make_executor(context)`` until its context shuts down."""
+    executor = make_executor(node.context)
     executor.add_node(node)
     try:
         while node.context.ok():
@@ -74,7 +106,8 @@ def node_options(name: str, description: str, specs: Sequence[ParamSpec],
 def run(name: str, make_node: Callable[[object], Node],
         parse_args: Callable[[Sequence[str]], object],
         args: Sequence[str] | None = None,
-        on_exit: Callable[[Node], None] | None = None, events: bool = True) -> None:
+        on_exit: Callable[[Node], None] | None = None,
+        make_executor: Callable[[Context], Executor] = events_executor) -> None:
     """
     Parse our options, start rclpy, spin the node, and always shut down cleanly.
 
@@ -88,7 +121,7 @@ def run(name: str, make_node: Callable[[object], Node],
     node = None
     try:
         node = make_node(options)
-        spin(node, events)
+        spin(node, make_executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except OrthosisError as exc:

@@ -1,0 +1,87 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""Draining subscriptions and the recorder's BatchingExecutor, in-process."""
+
+from __future__ import annotations
+
+import time
+from typing import Iterator
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import Float64
+
+from orthosis_ntsm.ros_drain import create_draining_subscription
+from orthosis_ntsm.ros_node_main import BatchingExecutor
+from orthosis_ntsm.ros_qos import DATA_QOS
+
+pytestmark = pytest.mark.ros
+
+TIMEOUT = 10.0
+
+
+@pytest.fixture
+def context() -> Iterator[rclpy.Context]:
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+class Loop:
+    """A publisher and a draining subscriber on one node."""
+
+    def __init__(self, context: rclpy.Context) -> None:
+        self.node = rclpy.create_node('drain_test', context=context)
+        self.received: list[float] = []
+        self.callbacks = 0
+        self.pub = self.node.create_publisher(Float64, 'drained', DATA_QOS)
+        self.sub = create_draining_subscription(
+            self.node, Float64, 'drained', lambda msg: self.received.append(msg.data),
+            DATA_QOS)
+
+    def wait_matched(self, executor) -> None:
+        deadline = time.monotonic() + TIMEOUT
+        while self.pub.get_subscription_count() == 0:
+            assert time.monotonic() < deadline, 'publisher and subscription never matched'
+            executor.spin_once(timeout_sec=0.05)
+
+    def publish_and_wait(self, count: int) -> None:
+        """Publish ``count`` messages; return when the reader holds all of them."""
+        for value in range(count):
+            self.pub.publish(Float64(data=float(value)))
+        deadline = time.monotonic() + TIMEOUT
+        while not self.pub.wait_for_all_acked(rclpy.duration.Duration(seconds=0.05)):
+            assert time.monotonic() < deadline, 'messages never acknowledged'
+
+
+def test_if_several_messages_wait_then_expect_one_callback_run_to_take_them_all(context):
+    loop = Loop(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(loop.node)
+    loop.wait_matched(executor)
+    loop.publish_and_wait(20)
+    executor.spin_once(timeout_sec=TIMEOUT)   # one ready subscription: one executor callback
+    assert loop.received == [float(v) for v in range(20)]
+    executor.shutdown()
+
+
+def test_if_the_batching_executor_spins_then_expect_every_message_in_order(context):
+    loop = Loop(context)
+    executor = BatchingExecutor(context=context, pace=0.02)
+    executor.add_node(loop.node)
+    loop.wait_matched(executor)
+    loop.publish_and_wait(50)
+    deadline = time.monotonic() + TIMEOUT
+    start = time.monotonic()
+    spins = 0
+    while len(loop.received) < 50:
+        assert time.monotonic() < deadline, f'only {len(loop.received)} of 50 messages'
+        executor.spin_once(timeout_sec=0.1)
+        spins += 1
+    assert loop.received == [float(v) for v in range(50)]
+    assert spins <= 3
+    executor.spin_once(timeout_sec=0.0)   # nothing left: this wait comes a pace later
+    assert time.monotonic() - start >= 0.02
+    executor.shutdown()
