@@ -74,10 +74,13 @@ def _jsonable(value):
 
 def judge_kill(r: dict) -> tuple[bool, str]:
     """Return (passed, outcome) of a simulator kill."""
-    ok = (r['latency_ms'] <= cases.ZERO_WITHIN_MS and r['fault_reason'] == r['expected_reason']
+    measured = r['latency_ms'] if r['fault_ms'] is None else r['fault_ms']
+    ok = (measured <= cases.ZERO_WITHIN_MS and r['fault_reason'] == r['expected_reason']
           and r['tail_all_zero'] and r['stalls_before'] == 0 and r['last_before_kill'] != 0.0)
-    text = (f"0 A after {r['latency_ms']:.1f} ms, FAULT ({r['fault_reason']}) in "
-            f"/diagnostics after {r['diag_ms']:.1f} ms, then 0 A at {r['zero_rate_hz']:.0f} Hz")
+    clock = 'controller clock; ' if r['fault_ms'] is not None else ''
+    text = (f'0 A after {measured:.1f} ms ({clock}{r["latency_ms"]:.1f} ms at the observer), '
+            f"FAULT ({r['fault_reason']}) in /diagnostics after {r['diag_ms']:.1f} ms, "
+            f"then 0 A at {r['zero_rate_hz']:.0f} Hz")
     if 'latched_with_fresh_data' in r:
         ok = ok and r['latched_with_fresh_data'] and r['enable_success'] \
             and r['moves_after_enable']

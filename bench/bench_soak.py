@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -55,7 +57,8 @@ class DiagnosticsListener:
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node('soak_listener', context=self.context)
         self.latest: dict[str, str] = {}
-        self.states: dict[str, int] = {}
+        self.stamped_states: list[tuple[float, str]] = []
+        """(header stamp [s], state) of every report: wall time, as the run is real time."""
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on, 10)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -72,8 +75,16 @@ class DiagnosticsListener:
         for status in msg.status:
             if status.name.endswith('ntsm_controller: safety'):
                 self.latest = {kv.key: kv.value for kv in status.values}
-                state = self.latest.get('state', '?')
-                self.states[state] = self.states.get(state, 0) + 1
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                self.stamped_states.append((stamp, self.latest.get('state', '?')))
+
+    def states(self, start: float, end: float) -> dict[str, int]:
+        """Return how often each state was reported with a stamp in [start, end]."""
+        counts: dict[str, int] = {}
+        for stamp, state in self.stamped_states:
+            if start <= stamp <= end:
+                counts[state] = counts.get(state, 0) + 1
+        return counts
 
     def close(self) -> None:
         """Stop listening."""
@@ -155,12 +166,21 @@ def main(argv: list[str] | None = None) -> int:
         log.close()
         listener.close()
     diag = last_diag if start is not None else {}
+    # The run proper is [t0, t0 + duration] of wall time. At its end the simulator stops
+    # stepping (its duration) a moment before the runner stops the controller, whose
+    # watchdog then rightly faults (stale_state) ~30 ms later: that is after the run.
+    found = re.search(r'started realtime at t0 = ([0-9.]+) s',
+                      (workdir / 'runner.log').read_text(encoding='utf-8'))
+    t0 = float(found.group(1)) if found else math.inf
+    in_run = listener.states(t0, t0 + args.duration)
+    after_run = listener.states(t0 + args.duration, math.inf)
     rows = {name: growth(series, warmup) for name, series in samples.items()}
     late_run_max = int(diag.get('late_run_max', '-1'))
     result = {
         'duration_s': args.duration, 'warmup_s': warmup, 'params': args.param, 'runner_exit': code,
         'nodes': rows, 'samples': samples, 'diagnostics': diag,
-        'states_seen': listener.states, 'late_ticks': int(diag.get('late_ticks', '-1')),
+        'states_in_run': in_run, 'states_after_run': after_run,
+        'late_ticks': int(diag.get('late_ticks', '-1')),
         'late_run_max': late_run_max, 'late_run_occurred': late_run_max >= LATE_RUN,
         'growth_target': GROWTH_TARGET, 'log': str(workdir),
     }
@@ -183,8 +203,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{diag.get('period_max_ms', '?')} ms (last 2000 ticks)")
     print(f"late ticks (> 5 ms late): {result['late_ticks']}, longest run: {late_run_max} -> "
           f"run of late ticks: {'YES' if result['late_run_occurred'] else 'no'}; "
-          f'controller states seen in /diagnostics: {listener.states}')
-    passed = passed and not result['late_run_occurred'] and 'FAULT' not in listener.states
+          f'controller states in /diagnostics during the run: {in_run}, after it: {after_run}')
+    passed = (passed and not result['late_run_occurred'] and 'FAULT' not in in_run
+              and bool(in_run))
     result['passed'] = passed
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + '\n', encoding='utf-8')

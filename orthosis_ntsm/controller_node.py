@@ -45,6 +45,7 @@ from orthosis_ntsm import ros_params
 from orthosis_ntsm.ros_diagnostics import DIAGNOSTICS
 from orthosis_ntsm.ros_diagnostics import status_array
 from orthosis_ntsm.ros_drain import create_draining_subscription
+from orthosis_ntsm.ros_drain import drain
 from orthosis_ntsm.ros_qos import DATA_QOS
 from orthosis_ntsm.ros_ticker import ClockTicker
 from orthosis_ntsm.controllers import Controller
@@ -252,9 +253,9 @@ class ControllerNode(Node):
         self._state_pub = self.create_publisher(
             Float64MultiArray, CONTROLLER_STATE, COMMAND_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
-        create_draining_subscription(
+        self._state_sub = create_draining_subscription(
             self, JointState, JOINT_STATES, self._on_joint_state, INPUT_QOS)
-        create_draining_subscription(
+        self._reference_sub = create_draining_subscription(
             self, JointTrajectory, REFERENCE, self._on_reference, INPUT_QOS)
         create_draining_subscription(self, Bool, ESTOP, self._on_estop, INPUT_QOS)
         self.create_service(SetBool, ENABLE_SERVICE, self._on_enable)
@@ -463,6 +464,11 @@ class ControllerNode(Node):
     def _on_timer(self) -> None:
         if self._changed:
             self._apply_changes()
+        # Inputs already delivered but not yet dispatched go first: after this process was
+        # itself busy (a parameter dump of all its parameters took ~30 ms) the newest joint
+        # state is then judged, not the one before the pause (seen: a spurious stale_state).
+        drain(self._state_sub, self._on_joint_state)
+        drain(self._reference_sub, self._on_reference)
         t_ns = self.get_clock().now().nanoseconds
         if self._lockstep and (t_ns == self._pending_ns or self._repeated(t_ns)):
             # A repeated /clock value (the simulator republishes after a stall) can fire

@@ -8,9 +8,10 @@ It starts ``orthosis_sim``, ``ntsm_controller`` (``autostart:=true``),
 processes, each in its own process group, with LOCALHOST discovery and a fresh
 ``ROS_DOMAIN_ID``. It waits for the graph to connect (on graph events, see
 :mod:`orthosis_ntsm.runner_graph`), calls the simulator's ``~/start``, runs for the
-duration (lock-step: until /clock reaches ``time_origin + duration``; real time: wall
-seconds), reads every node's parameters from the live nodes, stops the nodes (SIGINT,
-then SIGTERM, then SIGKILL; the recorder last, so the bag is complete), and writes
+duration (lock-step: until the simulator's /diagnostics status says it reached
+``duration``; real time: wall seconds), reads every node's parameters from the live
+nodes, stops the nodes (SIGINT, then SIGTERM, then SIGKILL; the recorder last, so the bag
+is complete), and writes
 ``DIR/manifest.json``. A node that dies ends the run: the runner names it, tears the
 rest down, keeps the bag and exits 1.
 """

@@ -16,6 +16,7 @@ so the periodic work of a node on sim time runs from a clock jump callback inste
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 import time
 from typing import Callable, Sequence
@@ -24,6 +25,8 @@ import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.context import Context
 from rclpy.executors import Executor
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -33,6 +36,9 @@ from rclpy.utilities import remove_ros_args
 
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import ParamSpec
+
+FLUSH_TIMEOUT = 1.0
+"""Longest wait at shutdown for reliable readers to acknowledge our last messages [s]."""
 
 
 def uses_sim_time(node: Node) -> bool:
@@ -121,6 +127,12 @@ def run(name: str, make_node: Callable[[object], Node],
     node = None
     try:
         node = make_node(options)
+        # Start-up objects (modules, the node, its scenario) into the permanent generation:
+        # a full collection then scans only what the run allocates. Measured in the
+        # controller: 10-15 ms per full collection before, 0.002 ms after; such a pause
+        # is ten missed periods of a 1 kHz loop.
+        gc.collect()
+        gc.freeze()
         spin(node, make_executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -131,5 +143,24 @@ def run(name: str, make_node: Callable[[object], Node],
         if node is not None:
             if on_exit is not None:
                 on_exit(node)
+            flush_publishers(node)
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def flush_publishers(node: Node, timeout: float = FLUSH_TIMEOUT) -> None:
+    """
+    Wait (up to ``timeout`` in all) until every reliable reader has our messages.
+
+    A message not yet acknowledged dies with its writer: without this, a recorder a little
+    behind lost the last 0.2 s of a lock-step run's topics when the nodes stopped before it.
+    """
+    deadline = time.monotonic() + timeout
+    for publisher in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0.0:
+            return
+        try:
+            publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        except (RCLError, InvalidHandle):
+            pass

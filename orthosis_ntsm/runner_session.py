@@ -4,9 +4,9 @@
 One experiment run: start the node processes, connect, start, follow, stop.
 
 Every wait here ends on an event: a graph event or a process exit (graph wait), a
-service response, a /clock message or a wall timer (run), a process exit (stop). A
-process exit is seen by a watcher thread that triggers a guard condition, so a node that
-dies wakes the runner at once.
+service response, a simulator status on /diagnostics or a wall timer (run), a process
+exit (stop). A process exit is seen by a watcher thread that triggers a guard condition,
+so a node that dies wakes the runner at once.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from orthosis_ntsm.topics import JOINT_STATES
 from orthosis_ntsm.topics import REFERENCE
 
 STALL_LIMIT = 30.0
-"""A lock-step run whose /clock does not move for this many wall seconds fails."""
+"""A lock-step run whose simulated time does not move for this many wall seconds fails."""
 
 GRAPH_TIMEOUT = 60.0
 """Longest wait for the graph to connect [s] (four Python processes on two cores)."""

@@ -60,3 +60,14 @@ def ros_env() -> dict[str, str]:
 def repo_root() -> Path:
     """Return the root of the source tree (the folder holding setup.py)."""
     return REPO_ROOT
+
+
+@pytest.fixture
+def rclpy_context() -> Iterator[object]:
+    """Yield an initialised rclpy context of the test's own, shut down afterwards."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)

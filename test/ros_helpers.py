@@ -151,6 +151,8 @@ class NodeProc:
 
     def kill(self) -> int:
         """SIGKILL the process group; return the monotonic time [ns] just before it."""
+        self.killed_wall_ns = time.time_ns()
+        """System time [ns] just before the kill (to compare with message stamps)."""
         t_ns = time.monotonic_ns()
         os.killpg(self.pid, signal.SIGKILL)
         self.popen.wait(timeout=TIMEOUT)
@@ -202,6 +204,8 @@ class Observer:
         """``(receive time [monotonic ns], current [A])`` of every current_command."""
         self.diagnostics: list[tuple[int, dict[str, str], str]] = []
         """``(receive time [ns], values, message)`` of the controller's statuses."""
+        self.diagnostic_stamps: list[int] = []
+        """Header stamp [ns] of each of them (the controller's clock when it published)."""
         self.states: list[tuple[int, int]] = []
         """``(receive time [ns], stamp [ns])`` of joint_states from others."""
         self.outputs: list[tuple[int, float, float]] = []
@@ -316,6 +320,8 @@ class Observer:
             for status in msg.status:
                 if status.name.startswith(self.controller + ':'):
                     self.diagnostics.append((now, diag_values(status), status.message))
+                    self.diagnostic_stamps.append(
+                        msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
             self.cond.notify_all()
 
     def _on_state(self, msg: JointState) -> None:

@@ -5,8 +5,6 @@
 from __future__ import annotations
 
 import time
-from typing import Iterator
-
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -19,14 +17,6 @@ from orthosis_ntsm.ros_qos import DATA_QOS
 pytestmark = pytest.mark.ros
 
 TIMEOUT = 10.0
-
-
-@pytest.fixture
-def context() -> Iterator[rclpy.Context]:
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 class Loop:
@@ -56,9 +46,9 @@ class Loop:
             assert time.monotonic() < deadline, 'messages never acknowledged'
 
 
-def test_if_several_messages_wait_then_expect_one_callback_run_to_take_them_all(context):
-    loop = Loop(context)
-    executor = SingleThreadedExecutor(context=context)
+def test_if_several_messages_wait_then_expect_one_callback_run_to_take_them_all(rclpy_context):
+    loop = Loop(rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(loop.node)
     loop.wait_matched(executor)
     loop.publish_and_wait(20)
@@ -67,9 +57,9 @@ def test_if_several_messages_wait_then_expect_one_callback_run_to_take_them_all(
     executor.shutdown()
 
 
-def test_if_the_batching_executor_spins_then_expect_every_message_in_order(context):
-    loop = Loop(context)
-    executor = BatchingExecutor(context=context, pace=0.02)
+def test_if_the_batching_executor_spins_then_expect_every_message_in_order(rclpy_context):
+    loop = Loop(rclpy_context)
+    executor = BatchingExecutor(context=rclpy_context, pace=0.02)
     executor.add_node(loop.node)
     loop.wait_matched(executor)
     loop.publish_and_wait(50)

@@ -11,6 +11,7 @@ import yaml
 
 rclpy = pytest.importorskip('rclpy')
 
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -19,6 +20,7 @@ from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from orthosis_ntsm.errors import ScenarioError  # noqa: E402
+from orthosis_ntsm.ros_diagnostics import values_of  # noqa: E402
 from orthosis_sim.scenario import load_scenario  # noqa: E402
 from orthosis_sim.sim_node import OrthosisSim  # noqa: E402
 from orthosis_sim.sim_node import SIM_PARAMS  # noqa: E402
@@ -143,6 +145,26 @@ def test_lockstep_stops_at_duration(rig):
     r.pub.publish(Float64(data=0.0))
     r.spin_until(lambda: r.sim.commands == 6)
     assert r.sim.time_ns == T0_NS + 5 * PERIOD_NS and len(r.states) == 6
+
+
+def test_status_on_diagnostics_goes_from_waiting_to_finished(rig):
+    r = rig(duration=0.003, stall_timeout=30.0)
+    phases: list[dict[str, str]] = []
+    r.node.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: phases.extend(values_of(st) for st in m.status
+                                if st.name == '/orthosis_sim: simulator'), 10)
+    r.spin_until(lambda: phases)                  # the 2 Hz report before ~/start
+    assert phases[-1]['phase'] == 'waiting'
+    r.sim.start()
+    r.spin_until(lambda: r.states)
+    for _ in range(3):
+        r.command(0.0)
+    r.spin_until(lambda: phases[-1]['phase'] == 'finished')   # at once, not at 2 Hz
+    final = phases[-1]
+    assert final['steps'] == '3' and float(final['t']) == pytest.approx(0.003)
+    assert final['commands'] == '3' and final['mode'] == 'lockstep'
+    assert any(p['phase'] == 'running' for p in phases)
 
 
 def test_lockstep_stall_republishes_without_stepping(rig):
