@@ -8,7 +8,7 @@ joint state of ``joint_name`` and the reference, runs
 :class:`orthosis_ntsm.controllers.Controller` (position filter, velocity, law), passes the
 command through :class:`orthosis_ntsm.safety.SafetySupervisor` and publishes
 ``current_command`` and ``controller_state``. With ``use_sim_time`` it follows the
-lock-step pending-tick rule of notes/lockstep.md, so a lock-step run is bit-identical
+lock-step pending-tick rule of doc/lockstep.md, so a lock-step run is bit-identical
 whatever order /clock, joint_states and reference arrive in; in real time a tick never
 waits. Parameter changes are validated by the core and take effect at the next tick.
 
@@ -465,8 +465,8 @@ class ControllerNode(Node):
         if self._changed:
             self._apply_changes()
         # Inputs already delivered but not yet dispatched go first: after this process was
-        # itself busy (a parameter dump of all its parameters took ~30 ms) the newest joint
-        # state is then judged, not the one before the pause (seen: a spurious stale_state).
+        # itself busy (a long callback, the scheduler) the newest joint state is judged,
+        # not the one from before the pause, which would look stale.
         drain(self._state_sub, self._on_joint_state)
         drain(self._reference_sub, self._on_reference)
         t_ns = self.get_clock().now().nanoseconds

@@ -30,10 +30,11 @@ from orthosis_ntsm import runner_manifest
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import LAWS
 from orthosis_ntsm.ros_env import localhost_env
+from orthosis_ntsm.ros_env import RT_PRIORITY_VARIABLE
 from orthosis_ntsm.runner_procs import NodeSpec
 
 TIME_ORIGIN = 1.0
-"""Sim time of the start in lock-step [s] (notes/lockstep.md)."""
+"""Sim time of the start in lock-step [s] (doc/lockstep.md)."""
 
 NODE_KEYS = {
     'sim': ('orthosis_sim', 'orthosis_sim.sim_node'),
@@ -83,6 +84,18 @@ cores the real-time graph is bound by context switches, and this took about a fi
 CPU time. Override with ``--param trajectory.rate_hz:=1000``.
 """
 
+DEFAULT_RT_PRIORITY = 50
+"""
+Real time: SCHED_FIFO priority of the simulator and the controller (ros2_control's default).
+
+Measured on the 2-core machine, 30 s at 1 kHz: with normal scheduling 10-13 ticks came more
+than 5 ms late and the state -> command latency p99 was 2.7 ms; with priority 50, 1-2 and
+0.98 ms. Lock-step runs keep normal scheduling: their loop never sleeps.
+"""
+
+RT_NODES = ('sim', 'controller')
+"""The nodes of the control loop, which get DEFAULT_RT_PRIORITY in real time."""
+
 
 def parse_param(text: str) -> tuple[str, str, str]:
     """
@@ -120,6 +133,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--duration', type=float, default=None,
                         help='run length [s] (default: the scenario duration)')
     parser.add_argument('--out', required=True, type=Path, help='output folder DIR')
+    parser.add_argument('--rt-priority', type=int, default=DEFAULT_RT_PRIORITY,
+                        choices=range(0, 100), metavar='{0..99}',
+                        help='realtime: SCHED_FIFO priority of the simulator and controller '
+                             f'(default {DEFAULT_RT_PRIORITY}, as ros2_control; 0 = normal '
+                             'scheduling; without the permission the nodes say so and run on)')
     parser.add_argument('--controller', choices=LAWS, default='ntsm', help='control law')
     parser.add_argument('--param', action='append', default=[], type=parse_param,
                         metavar='[NODE.]NAME:=VALUE',
@@ -179,7 +197,9 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
             ros_args += ['-r', f'__ns:=/{args.namespace.strip("/")}']
         for name, value in params[key].items():
             ros_args += ['-p', f'{name}:={value}']
-        specs.append(NodeSpec(key, exe, module, ros_args))
+        env = ({RT_PRIORITY_VARIABLE: str(args.rt_priority)}
+               if not sim_time and key in RT_NODES and args.rt_priority > 0 else {})
+        specs.append(NodeSpec(key, exe, module, ros_args, env))
     return specs
 
 

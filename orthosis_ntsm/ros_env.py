@@ -4,8 +4,11 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Mapping
+
+from orthosis_ntsm.errors import OrthosisError
 
 FASTDDS_PROFILE = Path(__file__).with_name('fastdds_profile.xml')
 """Fast DDS participant defaults: faster discovery of nodes that start together."""
@@ -28,3 +31,33 @@ def localhost_env(base: Mapping[str, str], domain_id: int | None = None) -> dict
     if not env.get(PROFILE_VARIABLE):
         env[PROFILE_VARIABLE] = str(FASTDDS_PROFILE)
     return env
+
+
+RT_PRIORITY_VARIABLE = 'ORTHOSIS_RT_PRIORITY'
+"""
+Environment variable: SCHED_FIFO priority (1-99) for every thread of the node's process.
+
+Read before rclpy starts, so the middleware's threads inherit it, as ros2_control's
+controller manager does for its loop (its default is 50). Unset or 0: normal scheduling.
+Needs CAP_SYS_NICE (root, or an rtprio limit); without it the node runs on and says so.
+"""
+
+
+def request_rt_priority(environ: Mapping[str, str]) -> tuple[bool, str] | None:
+    """Apply ``ORTHOSIS_RT_PRIORITY`` to this process; return (applied, what), None if unset."""
+    text = environ.get(RT_PRIORITY_VARIABLE, '').strip()
+    if text in ('', '0'):
+        return None
+    try:
+        priority = int(text)
+    except ValueError:
+        priority = -1
+    if not 1 <= priority <= 99:
+        raise OrthosisError(f'{RT_PRIORITY_VARIABLE}={text!r}: use a SCHED_FIFO priority '
+                            'from 1 to 99, or 0 for normal scheduling')
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as exc:
+        return False, (f'SCHED_FIFO priority {priority} not permitted ({exc.strerror}); '
+                       'running with normal scheduling')
+    return True, f'running with SCHED_FIFO priority {priority}'

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import sys
 import time
 from typing import Callable, Sequence
@@ -36,14 +37,10 @@ from rclpy.utilities import remove_ros_args
 
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import ParamSpec
+from orthosis_ntsm.ros_env import request_rt_priority
 
 FLUSH_TIMEOUT = 1.0
 """Longest wait at shutdown for reliable readers to acknowledge our last messages [s]."""
-
-
-def uses_sim_time(node: Node) -> bool:
-    """Return True when ``node`` runs on /clock."""
-    return bool(node.get_parameter('use_sim_time').value)
 
 
 class BatchingExecutor(SingleThreadedExecutor):
@@ -123,10 +120,18 @@ def run(name: str, make_node: Callable[[object], Node],
     """
     argv = list(sys.argv if args is None else args)
     options = parse_args(remove_ros_args(argv)[1:])
+    try:
+        scheduling = request_rt_priority(os.environ)
+    except OrthosisError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.ALL)
     node = None
     try:
         node = make_node(options)
+        if scheduling is not None:
+            applied, what = scheduling
+            (node.get_logger().info if applied else node.get_logger().warning)(what)
         # Start-up objects (modules, the node, its scenario) into the permanent generation:
         # a full collection then scans only what the run allocates. Measured in the
         # controller: 10-15 ms per full collection before, 0.002 ms after; such a pause

@@ -42,6 +42,8 @@ class NodeSpec:
     """Python module whose ``main()`` is the executable's entry point."""
     ros_args: list[str] = field(default_factory=list)
     """Arguments after ``--ros-args``."""
+    env: dict[str, str] = field(default_factory=dict)
+    """Environment variables of this node only, over the run's."""
 
     def command(self) -> list[str]:
         """Return the command line: the console script if installed, else ``python -c``."""
@@ -68,7 +70,7 @@ class NodeProcess:
         """True once the runner asked it to stop (an exit is then expected)."""
         self._log = open(self.log_path, 'wb')
         self.popen = subprocess.Popen(
-            self.command, env=env, stdin=subprocess.DEVNULL, stdout=self._log,
+            self.command, env={**env, **spec.env}, stdin=subprocess.DEVNULL, stdout=self._log,
             stderr=subprocess.STDOUT, start_new_session=True)
         self.pid = self.popen.pid
         self.pgid = self.pid

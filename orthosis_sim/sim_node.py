@@ -7,7 +7,7 @@ A thin shell over the pure simulator core (:class:`orthosis_sim.world.SimCore`, 
 with the offline :func:`orthosis_ntsm.closed_loop.simulate`): this module only wires
 topics, timers and the start service.
 
-- ``mode:=lockstep`` (sim time, see notes/lockstep.md): waits for ``~/start``
+- ``mode:=lockstep`` (sim time, see doc/lockstep.md): waits for ``~/start``
   (std_srvs/Trigger) or ``autostart``; then publishes ``joint_states`` stamped
   ``time_origin`` and ``/clock``. Every command received on ``current_command`` advances
   the plant by exactly one control period (sample and hold), then ``joint_states``

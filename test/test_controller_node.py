@@ -290,7 +290,7 @@ def run_lockstep(harness: Harness, order: str, steps: int = 25) -> list[float]:
 @pytest.mark.slow
 def test_lockstep_commands_identical_whatever_the_arrival_order(ros_env):
     # If /clock, joint_states and reference arrive in any order, then the commands of a
-    # lock-step run are bit-identical (notes/lockstep.md, pending-tick rule).
+    # lock-step run are bit-identical (doc/lockstep.md, pending-tick rule).
     runs = {}
     pending = {}
     for index, order in enumerate(('src', 'csr', 'rcs')):

@@ -4,7 +4,7 @@
 Lock-step runs are deterministic and agree with the offline closed loop.
 
 Two lock-step runs of the same scenario give bit-identical current_command sequences
-(notes/lockstep.md: each tick at t_k uses the newest state and reference stamped <= t_k,
+(doc/lockstep.md: each tick at t_k uses the newest state and reference stamped <= t_k,
 whatever the arrival order, and the simulator steps once per command).
 
 The same run agrees with :func:`orthosis_ntsm.closed_loop.simulate`: both step the shared
