@@ -7,7 +7,10 @@ Samples VmRSS (/proc/PID/status) of every node process once a second, and listen
 controller's /diagnostics (late ticks, longest run of late ticks, tick period, state). It
 reports each node's memory growth from the end of the warm-up (minute 1, or a quarter of
 a shorter run) to the end, against the target of at most 10 %, and whether a run of late
-ticks (two or more consecutive ticks more than 5 ms late) occurred. Prints a table and
+ticks (two or more consecutive ticks more than 5 ms late) occurred. First, as the baseline
+of the same run, a bare 1 kHz sleep loop runs alone at the controller's priority for
+``--baseline`` seconds: the late ticks of a loop that does nothing are the platform's own
+(on a VM, mostly CPU time stolen by the hypervisor, also reported). Prints a table and
 writes bench/results/bench_soak.json.
 
     .venv/bin/python bench/bench_soak.py [--duration 600]
@@ -94,6 +97,49 @@ class DiagnosticsListener:
         self._rclpy.try_shutdown(context=self.context)
 
 
+def steal_seconds() -> float:
+    """Return the CPU time the hypervisor took from this VM since boot [s] (/proc/stat)."""
+    with open('/proc/stat', encoding='ascii') as stat:
+        fields = stat.readline().split()
+    return int(fields[8]) / os.sysconf('SC_CLK_TCK') if len(fields) > 8 else math.nan
+
+
+BASELINE_LOOP = '''
+import json, os, time
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    fifo = True
+except OSError:
+    fifo = False
+end = time.monotonic() + {seconds}
+last = time.monotonic()
+late = run = run_max = ticks = 0
+while last < end:
+    time.sleep(0.001)
+    now = time.monotonic()
+    ticks += 1
+    if now - last - 0.001 > 0.005:
+        late += 1
+        run += 1
+        run_max = max(run_max, run)
+    else:
+        run = 0
+    last = now
+print(json.dumps({{'ticks': ticks, 'late': late, 'run_max': run_max, 'fifo': fifo}}))
+'''
+"""A 1 kHz sleep loop and nothing else, at the controller's priority: the platform's floor."""
+
+
+def baseline(seconds: float) -> dict:
+    """Run the bare 1 kHz loop for ``seconds``; return its ticks, late ticks and longest run."""
+    steal = steal_seconds()
+    done = subprocess.run([sys.executable, '-c', BASELINE_LOOP.format(seconds=seconds)],
+                          capture_output=True, text=True, check=True)
+    result = json.loads(done.stdout)
+    result.update(seconds=seconds, steal_s=steal_seconds() - steal)
+    return result
+
+
 def node_pids(runner_pid: int) -> dict[str, int]:
     """Return ``{node name: pid}`` of the runner's node processes."""
     found = {}
@@ -125,7 +171,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--out', type=Path, default=RESULTS)
     parser.add_argument('--param', action='append', default=[], metavar='[NODE.]NAME:=VALUE',
                         help='passed on to orthosis_experiment (repeatable)')
+    parser.add_argument('--baseline', type=float, default=60.0,
+                        help='seconds of the bare 1 kHz loop run first, alone (0 = skip)')
     args = parser.parse_args(argv)
+    floor = baseline(args.baseline) if args.baseline > 0 else None
+    if floor is not None:
+        print(f"baseline, a bare 1 kHz sleep loop alone for {args.baseline:g} s "
+              f"({'SCHED_FIFO 50' if floor['fifo'] else 'normal scheduling'}): "
+              f"{floor['late']} ticks > 5 ms late, longest run {floor['run_max']}, "
+              f"steal {floor['steal_s']:.2f} s", flush=True)
     warmup = args.warmup if args.warmup is not None else min(60.0, args.duration / 4.0)
     domain_id = random.SystemRandom().randint(1, 100)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -140,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     for param in args.param:
         command += ['--param', param]
     listener = DiagnosticsListener(domain_id)
+    steal_start = steal_seconds()
     log = open(workdir / 'runner.log', 'w')
     runner = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT,
                               start_new_session=True)
@@ -165,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
             runner.wait()
         log.close()
         listener.close()
+    steal = steal_seconds() - steal_start
     diag = last_diag if start is not None else {}
     # The run proper is [t0, t0 + duration] of wall time. At its end the simulator stops
     # stepping (its duration) a moment before the runner stops the controller, whose
@@ -182,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         'states_in_run': in_run, 'states_after_run': after_run,
         'late_ticks': int(diag.get('late_ticks', '-1')),
         'late_run_max': late_run_max, 'late_run_occurred': late_run_max >= LATE_RUN,
-        'growth_target': GROWTH_TARGET, 'log': str(workdir),
+        'growth_target': GROWTH_TARGET, 'log': str(workdir), 'steal_s': steal,
+        'baseline': floor,
     }
     print(f'real-time soak, {args.duration:g} s, warm-up {warmup:g} s, runner exit {code}')
     print(f'{"node":<22} | {"RSS warm [MiB]":>14} | {"RSS end [MiB]":>13} | '
@@ -204,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"late ticks (> 5 ms late): {result['late_ticks']}, longest run: {late_run_max} -> "
           f"run of late ticks: {'YES' if result['late_run_occurred'] else 'no'}; "
           f'controller states in /diagnostics during the run: {in_run}, after it: {after_run}')
+    print(f'CPU time stolen by the hypervisor during the soak: {steal:.2f} s '
+          '(a late tick is a pause of > 5 ms)')
     passed = (passed and not result['late_run_occurred'] and 'FAULT' not in in_run
               and bool(in_run))
     result['passed'] = passed
