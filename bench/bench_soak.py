@@ -176,8 +176,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     floor = baseline(args.baseline) if args.baseline > 0 else None
     if floor is not None:
-        print(f"baseline, a bare 1 kHz sleep loop alone for {args.baseline:g} s "
-              f"({'SCHED_FIFO 50' if floor['fifo'] else 'normal scheduling'}): "
+        scheduling = 'SCHED_FIFO 50' if floor['fifo'] else 'normal scheduling'
+        print(f'baseline, a bare 1 kHz sleep loop alone for {args.baseline:g} s '
+              f'({scheduling}): '
+              f"{floor['late']} ticks > 5 ms late, longest run {floor['run_max']}, "
               f"{floor['late']} ticks > 5 ms late, longest run {floor['run_max']}, "
               f"steal {floor['steal_s']:.2f} s", flush=True)
     warmup = args.warmup if args.warmup is not None else min(60.0, args.duration / 4.0)
