@@ -178,10 +178,8 @@ def main(argv: list[str] | None = None) -> int:
     if floor is not None:
         scheduling = 'SCHED_FIFO 50' if floor['fifo'] else 'normal scheduling'
         print(f'baseline, a bare 1 kHz sleep loop alone for {args.baseline:g} s '
-              f'({scheduling}): '
-              f"{floor['late']} ticks > 5 ms late, longest run {floor['run_max']}, "
-              f"{floor['late']} ticks > 5 ms late, longest run {floor['run_max']}, "
-              f"steal {floor['steal_s']:.2f} s", flush=True)
+              f"({scheduling}): {floor['late']} ticks > 5 ms late, longest run "
+              f"{floor['run_max']}, steal {floor['steal_s']:.2f} s", flush=True)
     warmup = args.warmup if args.warmup is not None else min(60.0, args.duration / 4.0)
     domain_id = random.SystemRandom().randint(1, 100)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
