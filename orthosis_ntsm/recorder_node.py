@@ -19,8 +19,8 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   stamps stay inside the messages; the scorer aligns by them.
 - Crash safety: see :mod:`orthosis_ntsm.bag_writer`; a steady-clock timer also flushes
   every ``flush_period`` when traffic stops.
-- SIGINT and SIGTERM (rclpy's signal handlers, installed for both) end the spin; the bag
-  is then closed completely (summary, footer, metadata.yaml).
+- SIGINT and SIGTERM (handled by :func:`orthosis_ntsm.ros_node_main.run`) end the spin;
+  the bag is then closed completely (summary, footer, metadata.yaml).
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import signal
 import sys
 import time
 from typing import Callable, Sequence
@@ -73,19 +74,35 @@ def events_executor(context: Context) -> Executor:
     return EventsExecutor(context=context)
 
 
-def spin(node: Node, make_executor: Callable[[Context], Executor] = events_executor) -> None:
-    """Spin ``node`` on ``make_executor(context)`` until its context shuts down."""
+SPIN_TIMEOUT = 0.1
+"""Longest wait of one ``spin_once`` [s]: how soon a stop request is seen."""
+
+
+class StopRequest:
+    """SIGINT and SIGTERM set it; the spin loop ends at its next turn, the context intact."""
+
+    def __init__(self) -> None:
+        """Start not requested."""
+        self.signal: int | None = None
+
+    def __call__(self, signum: int, _frame) -> None:
+        """Signal handler: note the stop."""
+        self.signal = signum
+
+    def __bool__(self) -> bool:
+        """Return True once a stop was requested."""
+        return self.signal is not None
+
+
+def spin(node: Node, make_executor: Callable[[Context], Executor] = events_executor,
+         stop: StopRequest | None = None) -> None:
+    """Spin ``node`` on ``make_executor(context)`` until ``stop`` or the context ends."""
+    stop = StopRequest() if stop is None else stop
     executor = make_executor(node.context)
     executor.add_node(node)
     try:
-        while node.context.ok():
-            try:
-                executor.spin_once(timeout_sec=0.5)
-            except RCLError:
-                # SIGINT shuts the context down from rclpy's signal handler, which can
-                # race the wait-set creation inside spin_once: that is a normal stop.
-                if node.context.ok():
-                    raise
+        while node.context.ok() and not stop:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
     finally:
         # Detach first: a node still attached to an EventsExecutor stays "in use", and
         # destroy_node() then waits for it (one such hang, at 100 % CPU, was seen).
@@ -115,7 +132,9 @@ def run(name: str, make_node: Callable[[object], Node],
     Parse our options, start rclpy, spin the node, and always shut down cleanly.
 
     ``parse_args`` sees the command line without ROS arguments (so ``--help`` works
-    without ROS); ``make_node`` gets its result. SIGINT and SIGTERM both end the spin.
+    without ROS); ``make_node`` gets its result. SIGINT and SIGTERM both end the spin;
+    they are handled here, not by rclpy, so the context is still valid while the node
+    finishes (``on_exit``, then its publishers are flushed, then it is destroyed).
     A package error (a bad parameter or scenario) is one line on stderr and exit code 2.
     """
     argv = list(sys.argv if args is None else args)
@@ -125,7 +144,10 @@ def run(name: str, make_node: Callable[[object], Node],
     except OrthosisError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.ALL)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
     node = None
     try:
         node = make_node(options)
@@ -138,7 +160,7 @@ def run(name: str, make_node: Callable[[object], Node],
         # is ten missed periods of a 1 kHz loop.
         gc.collect()
         gc.freeze()
-        spin(node, make_executor)
+        spin(node, make_executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except OrthosisError as exc:
