@@ -88,9 +88,10 @@ DEFAULT_RT_PRIORITY = 50
 """
 Real time: SCHED_FIFO priority of the simulator and the controller (ros2_control's default).
 
-Measured on the 2-core machine, 30 s at 1 kHz: with normal scheduling 10-13 ticks came more
-than 5 ms late and the state -> command latency p99 was 2.7 ms; with priority 50, 1-2 and
-0.98 ms. Lock-step runs keep normal scheduling: their loop never sleeps.
+Measured on the 2-core machine, 30 s at 1 kHz: with normal scheduling 10-22 ticks came more
+than 5 ms late and the state -> command latency was p50 0.3-0.6 ms, p99 2.6 ms; with
+priority 50, 1-10 ticks and p50 34 us, p99 1.0-2.0 ms (four runs). Lock-step runs keep
+normal scheduling: their loop never sleeps.
 """
 
 RT_NODES = ('sim', 'controller')
