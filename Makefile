@@ -56,8 +56,8 @@ test: $(STAMP)
 	$(VENV_PY) -m pytest test $(PYTEST_FLAGS)
 
 bench: $(STAMP)
-	@shopt -s nullglob; scripts=(bench/*.py); \
-	if [ $${#scripts[@]} -eq 0 ]; then echo 'error: no bench/*.py' >&2; exit 1; fi; \
+	@shopt -s nullglob; scripts=(bench/bench_*.py); \
+	if [ $${#scripts[@]} -eq 0 ]; then echo "error: no bench/bench_*.py" >&2; exit 1; fi; \
 	for script in "$${scripts[@]}"; do \
 	  echo "== $$script"; $(VENV_PY) "$$script"; done
 

@@ -28,6 +28,9 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from baseline import bare_loop, describe  # noqa: E402
+
 RESULTS = Path(__file__).resolve().parent / 'results'
 PERIOD_NS = 1_000_000
 LATE_NS = 5_000_000
@@ -55,7 +58,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=30.0)
     parser.add_argument('--domain-id', type=int, default=97)
+    parser.add_argument('--baseline', type=float, default=10.0,
+                        help='seconds of the bare 1 kHz loop run first, alone (0 = skip)')
     args = parser.parse_args()
+    floor = bare_loop(args.baseline) if args.baseline > 0 else None
+    if floor is not None:
+        print(describe(floor), flush=True)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
     import rclpy
@@ -104,6 +112,7 @@ def main() -> int:
         'simulator_ticks': period_stats(states), 'controller_ticks': period_stats(commands),
         'latency_p50_us': float(np.percentile(lat, 50)) if len(lat) else None,
         'latency_p99_us': float(np.percentile(lat, 99)) if len(lat) else None,
+        'baseline': floor,
         'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,
                     'late_over_5ms': 0},
     }

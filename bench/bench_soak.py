@@ -36,6 +36,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / 'test'))
 sys.path.insert(0, str(HERE.parent))
 
+from baseline import bare_loop, describe, steal_seconds  # noqa: E402
 from ros_helpers import children_of, cmdline, executable, rss_kib  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_soak.json'
@@ -97,49 +98,6 @@ class DiagnosticsListener:
         self._rclpy.try_shutdown(context=self.context)
 
 
-def steal_seconds() -> float:
-    """Return the CPU time the hypervisor took from this VM since boot [s] (/proc/stat)."""
-    with open('/proc/stat', encoding='ascii') as stat:
-        fields = stat.readline().split()
-    return int(fields[8]) / os.sysconf('SC_CLK_TCK') if len(fields) > 8 else math.nan
-
-
-BASELINE_LOOP = '''
-import json, os, time
-try:
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-    fifo = True
-except OSError:
-    fifo = False
-end = time.monotonic() + {seconds}
-last = time.monotonic()
-late = run = run_max = ticks = 0
-while last < end:
-    time.sleep(0.001)
-    now = time.monotonic()
-    ticks += 1
-    if now - last - 0.001 > 0.005:
-        late += 1
-        run += 1
-        run_max = max(run_max, run)
-    else:
-        run = 0
-    last = now
-print(json.dumps({{'ticks': ticks, 'late': late, 'run_max': run_max, 'fifo': fifo}}))
-'''
-"""A 1 kHz sleep loop and nothing else, at the controller's priority: the platform's floor."""
-
-
-def baseline(seconds: float) -> dict:
-    """Run the bare 1 kHz loop for ``seconds``; return its ticks, late ticks and longest run."""
-    steal = steal_seconds()
-    done = subprocess.run([sys.executable, '-c', BASELINE_LOOP.format(seconds=seconds)],
-                          capture_output=True, text=True, check=True)
-    result = json.loads(done.stdout)
-    result.update(seconds=seconds, steal_s=steal_seconds() - steal)
-    return result
-
-
 def node_pids(runner_pid: int) -> dict[str, int]:
     """Return ``{node name: pid}`` of the runner's node processes."""
     found = {}
@@ -174,12 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--baseline', type=float, default=60.0,
                         help='seconds of the bare 1 kHz loop run first, alone (0 = skip)')
     args = parser.parse_args(argv)
-    floor = baseline(args.baseline) if args.baseline > 0 else None
+    floor = bare_loop(args.baseline) if args.baseline > 0 else None
     if floor is not None:
-        scheduling = 'SCHED_FIFO 50' if floor['fifo'] else 'normal scheduling'
-        print(f'baseline, a bare 1 kHz sleep loop alone for {args.baseline:g} s '
-              f"({scheduling}): {floor['late']} ticks > 5 ms late, longest run "
-              f"{floor['run_max']}, steal {floor['steal_s']:.2f} s", flush=True)
+        print(describe(floor), flush=True)
     warmup = args.warmup if args.warmup is not None else min(60.0, args.duration / 4.0)
     domain_id = random.SystemRandom().randint(1, 100)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
