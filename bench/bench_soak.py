@@ -29,7 +29,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 HERE = Path(__file__).resolve().parent
@@ -37,7 +36,10 @@ sys.path.insert(0, str(HERE.parent / 'test'))
 sys.path.insert(0, str(HERE.parent))
 
 from baseline import bare_loop, describe, steal_seconds  # noqa: E402
-from ros_helpers import children_of, cmdline, executable, rss_kib  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from ros_helpers import children_of, cmdline, executable, rss_kib, SpunNode  # noqa: E402
+
+from orthosis_ntsm.ros_diagnostics import values_of  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_soak.json'
 NODES = ('orthosis_sim', 'ntsm_controller', 'trajectory_publisher', 'bag_recorder')
@@ -46,39 +48,22 @@ LATE_RUN = 2
 """Consecutive late ticks that make a 'run of late ticks'."""
 
 
-class DiagnosticsListener:
-    """Keep the newest /diagnostics values of the controller (own thread, own context)."""
+class DiagnosticsListener(SpunNode):
+    """Keep the /diagnostics reports of the controller (own thread, own context)."""
 
     def __init__(self, domain_id: int) -> None:
         """Subscribe /diagnostics on ``domain_id``."""
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-
-        self._rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('soak_listener', context=self.context)
+        super().__init__(domain_id, 'soak_listener')
         self.latest: dict[str, str] = {}
         self.stamped_states: list[tuple[float, str]] = []
         """(header stamp [s], state) of every report: wall time, as the run is real time."""
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on, 10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:
-            pass
+        self.start()
 
     def _on(self, msg) -> None:
         for status in msg.status:
             if status.name.endswith('ntsm_controller: safety'):
-                self.latest = {kv.key: kv.value for kv in status.values}
+                self.latest = values_of(status)
                 stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                 self.stamped_states.append((stamp, self.latest.get('state', '?')))
 
@@ -89,13 +74,6 @@ class DiagnosticsListener:
             if start <= stamp <= end:
                 counts[state] = counts.get(state, 0) + 1
         return counts
-
-    def close(self) -> None:
-        """Stop listening."""
-        self.executor.shutdown(timeout_sec=1.0)
-        self.thread.join(timeout=5.0)
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
 
 
 def node_pids(runner_pid: int) -> dict[str, int]:

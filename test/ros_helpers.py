@@ -44,6 +44,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from orthosis_ntsm.ros_diagnostics import values_of
+
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 MODULES = {
@@ -182,20 +184,43 @@ class NodeProc:
             return ''
 
 
-def diag_values(status) -> dict[str, str]:
-    """Return the key/value pairs of a DiagnosticStatus as a dict."""
-    return {kv.key: kv.value for kv in status.values}
+class SpunNode:
+    """An rclpy node on a context of its own (``domain_id``), spun by a daemon thread."""
+
+    def __init__(self, domain_id: int, name: str) -> None:
+        """Create the context and the node; :meth:`start` spins it."""
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+
+    def start(self) -> None:
+        """Start spinning (call it once the node's entities exist)."""
+        self.executor.add_node(self.node)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: B902 - shutdown from the main thread ends the spin
+            pass
+
+    def close(self) -> None:
+        """Stop spinning and shut the context down."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=5.0)
 
 
-class Observer:
+class Observer(SpunNode):
     """An in-process node that records, feeds and calls, spun by a background thread."""
 
     def __init__(self, domain_id: int, name: str = 'fault_observer',
                  controller: str = '/ntsm_controller') -> None:
         """Create the node on ``domain_id`` and start spinning it."""
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = Node(name, context=self.context)
+        super().__init__(domain_id, name)
         self.controller = controller
         self.cond = threading.Condition()
         self.commands: list[tuple[int, float]] = []
@@ -233,18 +258,9 @@ class Observer:
         self._command_count_target: int | None = None
         node.create_timer(0.05, self._wake)
         self._feed_timer = None
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        self.start()
 
-    # -- spinning and waiting --------------------------------------------------------
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # shut down while spinning
-            pass
+    # -- waiting -----------------------------------------------------------------------
 
     def _wake(self, *_args) -> None:
         with self.cond:
@@ -319,7 +335,7 @@ class Observer:
         with self.cond:
             for status in msg.status:
                 if status.name.startswith(self.controller + ':'):
-                    self.diagnostics.append((now, diag_values(status), status.message))
+                    self.diagnostics.append((now, values_of(status), status.message))
                     self.diagnostic_stamps.append(
                         msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
             self.cond.notify_all()
@@ -428,10 +444,3 @@ class Observer:
         self.wait_for(self.params.services_are_ready, 'parameter services')
         result = self.call(self.params.get_parameters([name]), f'get {name}')
         return parameter_value_to_python(result.values[0])
-
-    def close(self) -> None:
-        """Stop spinning and shut the context down."""
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-        self._thread.join(timeout=5.0)

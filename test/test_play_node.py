@@ -22,6 +22,9 @@ from orthosis_ntsm.bag_reader import iter_raw
 from orthosis_ntsm.bag_writer import qos_yaml
 from orthosis_ntsm.play_node import load_messages, offered_qos
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ros_helpers import SpunNode  # noqa: E402
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 N = 400                      # 0.4 s of data at 1 kHz
 INFINITE = QosTime(sec=2147483647, nsec=4294967295)
@@ -115,42 +118,22 @@ def test_bad_start_is_a_one_line_error(bag):
     assert out.stderr.strip().count('\n') == 0 and 'empty time range' in out.stderr
 
 
-class _Listener:
+class _Listener(SpunNode):
     """An rclpy node in this process, on the player's domain, counting what it receives."""
 
     def __init__(self, domain_id: int, topic: str, msg_type, qos, until,
                  raw: bool = False) -> None:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('play_listener', context=self.context)
+        super().__init__(domain_id, 'play_listener')
         self.received: list = []
         self.done = threading.Event()
         self.until = until
         self.node.create_subscription(msg_type, topic, self._callback, qos, raw=raw)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: B902 - shutdown from the main thread ends the spin
-            pass
+        self.start()
 
     def _callback(self, msg) -> None:
         self.received.append(msg)
         if self.until(self.received):
             self.done.set()
-
-    def close(self) -> None:
-        import rclpy
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-        self.thread.join(timeout=5)
 
 
 @pytest.mark.ros
