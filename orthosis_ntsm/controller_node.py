@@ -471,8 +471,9 @@ class ControllerNode(Node):
         drain(self._reference_sub, self._on_reference)
         t_ns = self.get_clock().now().nanoseconds
         if self._lockstep and (t_ns == self._pending_ns or self._repeated(t_ns)):
-            # A repeated /clock value (the simulator republishes after a stall) can fire
-            # the timer again at a time already handled: one command per period, always.
+            # The ticker ignores a /clock value published again, but fires on any jump
+            # back; a jump back into ticks already handled (a stale /clock, not a restart
+            # from time_origin) gives no second command: one command per period, always.
             self.counters['repeated_ticks'] += 1
             return
         if self._pending_ns is not None:

@@ -231,8 +231,7 @@ def run(args: argparse.Namespace) -> int:
     manifest = runner_manifest.start_manifest(args, scenario, duration, domain_id)
     _log(f'scenario {scenario.name!r} ({scenario.source}), {args.mode}, {duration:g} s, '
          f'law {args.controller}, ROS_DOMAIN_ID={domain_id}, out {args.out}')
-    session = Session(args, specs, node_env(domain_id), log_dir, duration, TIME_ORIGIN,
-                      _log)
+    session = Session(args, specs, node_env(domain_id), log_dir, duration, _log)
     code = session.run(manifest)
     manifest['end_time'] = datetime.datetime.now(datetime.timezone.utc).isoformat()
     runner_manifest.write(args.out / 'manifest.json', manifest)

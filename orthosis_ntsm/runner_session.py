@@ -71,15 +71,13 @@ class Session:
     """Processes and the runner node of one run."""
 
     def __init__(self, args: argparse.Namespace, specs: list[NodeSpec], env: dict[str, str],
-                 log_dir: Path, duration: float, time_origin: float,
-                 log: Callable[[str], None]) -> None:
+                 log_dir: Path, duration: float, log: Callable[[str], None]) -> None:
         """Keep what the run needs; nothing starts before :meth:`run`."""
         self.args = args
         self.specs = specs
         self.env = env
         self.log_dir = log_dir
         self.duration = duration
-        self.time_origin = time_origin
         self.log = log
         self.lockstep = args.mode == 'lockstep'
         self.procs: dict[str, NodeProcess] = {}
