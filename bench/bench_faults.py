@@ -28,6 +28,8 @@ sys.path.insert(0, str(HERE.parent))
 
 import test_fault_injection as cases  # noqa: E402
 
+from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
+
 RESULTS = HERE / 'results' / 'bench_faults.json'
 
 
@@ -44,8 +46,7 @@ class Bench:
     def env(self) -> dict[str, str]:
         """Return the environment of a new case: LOCALHOST, a domain of its own."""
         self._domain = 1 + self._domain % 100
-        return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                    ROS_DOMAIN_ID=str(self._domain), PYTHONPATH=str(HERE.parent))
+        return {**localhost_env(os.environ, self._domain), 'PYTHONPATH': str(HERE.parent)}
 
     def case(self, fault: str, run: Callable[[dict, Path], object],
              judge: Callable[[object], tuple[bool, str]]) -> object:

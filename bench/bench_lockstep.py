@@ -17,6 +17,8 @@ import sys
 import tempfile
 import time
 
+from orthosis_ntsm.ros_env import localhost_env
+
 RESULTS = Path(__file__).resolve().parent / 'results'
 TARGET = 2.0
 
@@ -28,7 +30,7 @@ def main() -> int:
     parser.add_argument('--scenario', default='dummy')
     parser.add_argument('--domain-id', type=int, default=None)
     args = parser.parse_args()
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = localhost_env(os.environ)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
         cmd = [sys.executable, '-m', 'orthosis_ntsm.experiment', '--scenario', args.scenario,

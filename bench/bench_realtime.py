@@ -31,6 +31,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe  # noqa: E402
 
+from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
+
 RESULTS = Path(__file__).resolve().parent / 'results'
 PERIOD_NS = 1_000_000
 LATE_NS = 5_000_000
@@ -64,8 +66,7 @@ def main() -> int:
     floor = bare_loop(args.baseline) if args.baseline > 0 else None
     if floor is not None:
         print(describe(floor), flush=True)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+    os.environ.update(localhost_env(os.environ, args.domain_id))
     import rclpy
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState

@@ -40,6 +40,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from ros_helpers import children_of, cmdline, executable, rss_kib, SpunNode  # noqa: E402
 
 from orthosis_ntsm.ros_diagnostics import values_of  # noqa: E402
+from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_soak.json'
 NODES = ('orthosis_sim', 'ntsm_controller', 'trajectory_publisher', 'bag_recorder')
@@ -115,8 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         print(describe(floor), flush=True)
     warmup = args.warmup if args.warmup is not None else min(60.0, args.duration / 4.0)
     domain_id = random.SystemRandom().randint(1, 100)
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
+    env = {**localhost_env(os.environ, domain_id), 'PYTHONUNBUFFERED': '1'}
     workdir = Path(tempfile.mkdtemp(prefix='bench_soak_'))
     command = executable('orthosis_experiment') if (
         Path(sys.executable).parent / 'orthosis_experiment').exists() else [
