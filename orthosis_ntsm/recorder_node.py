@@ -131,9 +131,9 @@ class BagRecorder(Node):
         self._writer = BagWriter(output, storage, flush_period=flush,
                                  fsync=bool(self.get_parameter('fsync').value))
         self._writer.open()
-        self._subscriptions_by_topic: dict[str, Any] = {}
+        self._readers: dict[str, tuple[Any, Callable[[bytes], None]]] = {}
+        """Resolved topic -> (its serialized subscription, the function writing a message)."""
         self._skipped: set[str] = set()
-        self._drains: list[Callable[[], int]] = []
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
@@ -148,12 +148,12 @@ class BagRecorder(Node):
     @property
     def recorded_topics(self) -> list[str]:
         """Return the resolved names of the topics subscribed so far."""
-        return list(self._subscriptions_by_topic)
+        return list(self._readers)
 
     def discover(self) -> None:
         """Subscribe to each wanted topic that has a publisher and no subscription yet."""
         for topic in self._wanted:
-            if topic in self._subscriptions_by_topic or topic in self._skipped:
+            if topic in self._readers or topic in self._skipped:
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if infos:
@@ -181,14 +181,13 @@ class BagRecorder(Node):
 
         subscription = create_draining_subscription(
             self, cls, topic, write, compatible_qos(profiles), raw=True)
-        self._subscriptions_by_topic[topic] = subscription
-        self._drains.append(lambda: drain(subscription, write))
+        self._readers[topic] = (subscription, write)
         self.get_logger().info(f'recording {topic} ({msgtype})')
 
     def close(self) -> str:
         """Write what the subscriptions still hold, close the bag completely; return a summary."""
-        for drain_one in self._drains:
-            drain_one()
+        for subscription, write in self._readers.values():
+            drain(subscription, write)
         counts = self._writer.counts
         self._writer.close()
         return f'closed {self._writer.path}: {sum(counts.values())} messages {counts}'
