@@ -14,7 +14,7 @@ from orthosis_ntsm.controllers import Controller
 from orthosis_ntsm.law import sliding_variable
 from orthosis_ntsm.metrics import tracking_metrics
 from orthosis_ntsm.params import NTSM_PARAMS, validated
-from orthosis_ntsm.reference import SinusoidReference
+from orthosis_ntsm.reference import SampledReference, SinusoidReference
 from orthosis_sim.scenario import load_scenario, Scenario
 from orthosis_sim.world import SimCore
 
@@ -68,12 +68,15 @@ def reference_of(scenario: Scenario) -> SinusoidReference:
 
 def simulate(scenario: Scenario | str, law: str = 'ntsm',
              gains: Mapping[str, float] | None = None, duration: float | None = None,
-             settings: Mapping[str, object] | None = None) -> SimResult:
+             settings: Mapping[str, object] | None = None,
+             reference_rate_hz: float | None = None) -> SimResult:
     """
     Run ``law`` on ``scenario`` for ``duration`` s (default: the scenario's) and return it.
 
     Each period: read the encoder, sample the reference at t_k, run the controller
     (filter + law + limit), then advance the plant one period with that current held.
+    ``reference_rate_hz`` models a trajectory publisher slower than the loop (the
+    controller carries the newest setpoint to t_k); default: the exact reference at t_k.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
@@ -82,6 +85,8 @@ def simulate(scenario: Scenario | str, law: str = 'ntsm',
                                          'filter_cutoff_hz': scenario.filter_cutoff_hz,
                                          **(settings or {})}, dt=scenario.control_period)
     reference = reference_of(scenario)
+    if reference_rate_hz is not None:
+        reference = SampledReference(reference, 1.0 / reference_rate_hz)
     core = SimCore(scenario)
     dt = scenario.control_period
     n = int(round((scenario.duration if duration is None else duration) / dt))

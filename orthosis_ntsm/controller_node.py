@@ -57,6 +57,7 @@ from orthosis_ntsm.params import NTSM_PARAMS
 from orthosis_ntsm.params import ParamSpec
 from orthosis_ntsm.params import PID_PARAMS
 from orthosis_ntsm.params import Value
+from orthosis_ntsm.reference import carried
 from orthosis_ntsm.safety import check_safety_params
 from orthosis_ntsm.safety import JointSample
 from orthosis_ntsm.safety import Reason
@@ -153,11 +154,8 @@ class Setpoint(NamedTuple):
 
     def at(self, t_ns: int) -> tuple[float, float, float]:
         """Return the setpoint evaluated at ``t_ns`` by its Taylor terms."""
-        if t_ns == self.stamp_ns:
-            return self.theta_d, self.theta_d_dot, self.theta_d_ddot
-        h = (t_ns - self.stamp_ns) / 1e9
-        return (self.theta_d + h * self.theta_d_dot + 0.5 * h * h * self.theta_d_ddot,
-                self.theta_d_dot + h * self.theta_d_ddot, self.theta_d_ddot)
+        sample = self.theta_d, self.theta_d_dot, self.theta_d_ddot
+        return sample if t_ns == self.stamp_ns else carried(sample, (t_ns - self.stamp_ns) / 1e9)
 
 
 class StampBuffer:

@@ -70,18 +70,20 @@ and a soak latched FAULT (stale_state) within a minute at 10 ms (and, less often
 Override with ``--param controller.state_timeout:=S``.
 """
 
-REALTIME_REFERENCE_RATE_HZ = 100.0
+REFERENCE_RATE_HZ = 100.0
 """
-Real time: the trajectory's publishing rate [Hz] (lock-step keeps 1 kHz, one setpoint per
-tick, so it matches the offline simulation to 1e-9).
+The trajectory's publishing rate [Hz] in the runner's graph (the node's own default is 1 kHz).
 
 The controller evaluates the newest setpoint at its tick time by its Taylor terms
 (theta_d, theta_d_dot, theta_d_ddot), so 10 ms between setpoints costs, for the paper's
 sinusoid (A = pi/6, omega = 1 rad/s), at most A omega^3 h^3 / 6 = 9e-8 rad in theta_d,
 2.6e-5 rad/s in theta_d_dot and 5e-3 rad/s^2 in theta_d_ddot. It saves 900 messages a
 second to the controller and the recorder and 900 wake-ups of the trajectory node: on two
-cores the real-time graph is bound by context switches, and this took about a fifth of the
-CPU time. Override with ``--param trajectory.rate_hz:=1000``.
+cores the graph is bound by context switches, and this took about a fifth of the CPU time
+in real time and 1.23x -> 1.71x in lock-step. Lock-step stays deterministic (the controller
+waits for a setpoint stamped at or after its tick and uses the newest at or before it), and
+``closed_loop.simulate(..., reference_rate_hz=REFERENCE_RATE_HZ)`` models the same graph.
+Override with ``--param trajectory.rate_hz:=1000``.
 """
 
 DEFAULT_RT_PRIORITY = 50
@@ -183,7 +185,7 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
                        'current_limit': repr(float(scenario.current_limit)),
                        'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz))},
         'trajectory': {**common,
-                       **({} if sim_time else {'rate_hz': repr(REALTIME_REFERENCE_RATE_HZ)}),
+                       'rate_hz': repr(REFERENCE_RATE_HZ),
                        'time_origin': repr(TIME_ORIGIN) if sim_time else '-1.0',
                        **{key: repr(float(ref[key])) for key in
                           ('mean', 'amplitude', 'frequency', 'smooth_start') if key in ref}},

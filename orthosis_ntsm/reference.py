@@ -58,3 +58,33 @@ class SinusoidReference:
         return (self.mean + w * y,
                 w_dot * y + w * y_dot,
                 w_ddot * y + 2.0 * w_dot * y_dot + w * y_ddot)
+
+
+Sample = tuple[float, float, float]
+"""(theta_d, theta_d_dot, theta_d_ddot)."""
+
+
+def carried(sample: Sample, h: float) -> Sample:
+    """Return ``sample`` carried ``h`` seconds on by its Taylor terms."""
+    theta_d, theta_d_dot, theta_d_ddot = sample
+    return (theta_d + h * theta_d_dot + 0.5 * h * h * theta_d_ddot,
+            theta_d_dot + h * theta_d_ddot, theta_d_ddot)
+
+
+class SampledReference:
+    """
+    A reference published every ``period`` s, carried between samples by its Taylor terms.
+
+    This is what the controller node sees when the trajectory publisher runs slower than
+    the control loop; the offline simulation uses it to model the same graph.
+    """
+
+    def __init__(self, reference: SinusoidReference, period: float) -> None:
+        if not period > 0.0:
+            raise ValueError(f'reference period must be > 0 s, got {period!r}')
+        self.reference, self.period = reference, float(period)
+
+    def sample(self, t: float) -> Sample:
+        """Return the newest sample at or before ``t`` [s], carried to ``t``."""
+        t_j = math.floor(t / self.period + 1e-9) * self.period
+        return carried(self.reference.sample(t_j), t - t_j)

@@ -65,3 +65,17 @@ def test_gains_change_the_run():
     slower = simulate('dummy', 'ntsm', {'lambda': 1.0}, duration=1.0)
     assert not np.array_equal(base.u, slower.u)
     assert slower.gains['lambda'] == 1.0
+
+
+def test_a_100_hz_reference_costs_the_scores_under_a_thousandth(dummy):
+    # The runner's trajectory publishes at 100 Hz and the controller carries the newest
+    # setpoint by its Taylor terms (<= 9e-8 rad in theta_d for the paper's sinusoid). The
+    # commands differ sample by sample (theta_d enters u continuously, and a 1e-8 rad shift
+    # sometimes moves the error across an encoder count), the scores do not.
+    sampled = simulate('dummy', 'ntsm', reference_rate_hz=100.0)
+    assert np.max(np.abs(sampled.theta_d - dummy.theta_d)) < 9e-8
+    assert not np.array_equal(sampled.u, dummy.u)
+    exact, ours = dummy.metrics(), sampled.metrics()
+    for name in ('max_error', 'rms_error', 'rms_error_after_transient', 'rms_current',
+                 'chattering', 'reach_time', 'settle_time'):
+        assert ours[name] == pytest.approx(exact[name], rel=1e-3), name

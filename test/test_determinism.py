@@ -15,7 +15,10 @@ float64 over DDS (exact), and its first tick happens at t0 exactly like the offl
 loop's k = 0. Any difference therefore points at a protocol bug (a missed or doubled
 tick shifts the whole sequence), which is why the tolerance is tight: 1e-9 A on the
 commands and 1e-9 relative on the metrics (floating-point noise only, from the order of
-operations if the node's code path differs from the offline one).
+operations if the node's code path differs from the offline one). The runner's trajectory
+publishes at experiment.REFERENCE_RATE_HZ (100 Hz) and the controller carries the newest
+setpoint to its tick; the offline loop models that with ``reference_rate_hz``
+(test_closed_loop.py bounds what it costs against the exact reference).
 """
 
 import subprocess
@@ -76,9 +79,10 @@ def test_two_lockstep_runs_bit_identical(runs):
 
 def test_lockstep_agrees_with_offline_simulate(runs):
     from orthosis_ntsm.closed_loop import simulate
+    from orthosis_ntsm.experiment import REFERENCE_RATE_HZ
     from orthosis_ntsm.metrics import tracking_metrics
 
-    offline = simulate('dummy', 'ntsm', duration=DURATION)
+    offline = simulate('dummy', 'ntsm', duration=DURATION, reference_rate_hz=REFERENCE_RATE_HZ)
     graph, positions = runs[0]
     assert len(graph) == len(offline.u) == len(positions)
     np.testing.assert_allclose(graph, offline.u, rtol=0.0, atol=1e-9)

@@ -4,6 +4,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from orthosis_ntsm.errors import RangeOfMotionError
@@ -35,3 +36,19 @@ def test_smooth_start_begins_at_rest_and_derivatives_are_consistent():
 def test_reference_leaving_range_of_motion_minus_margin_is_refused(mean, amplitude):
     with pytest.raises(RangeOfMotionError, match='range of motion'):
         SinusoidReference(mean=mean, amplitude=amplitude)
+
+
+def test_sampled_reference_is_exact_on_its_grid_and_close_between():
+    from orthosis_ntsm.reference import SampledReference
+
+    exact = SinusoidReference()
+    sampled = SampledReference(exact, 0.01)
+    for t in (0.0, 0.01, 0.5, 2.0):
+        assert sampled.sample(t) == pytest.approx(exact.sample(t), abs=1e-15)
+    # A omega^3 h^3 / 6 with A = pi/6, omega = 1, h < 10 ms: the Taylor remainder bound
+    bound = math.pi / 6 * 0.01 ** 3 / 6
+    worst = max(abs(sampled.sample(t)[0] - exact.sample(t)[0])
+                for t in np.arange(0.0, 7.0, 0.0013))
+    assert 0.0 < worst <= bound
+    with pytest.raises(ValueError, match='period'):
+        SampledReference(exact, 0.0)
