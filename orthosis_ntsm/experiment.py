@@ -78,9 +78,10 @@ The controller evaluates the newest setpoint at its tick time by its Taylor term
 (theta_d, theta_d_dot, theta_d_ddot), so 10 ms between setpoints costs, for the paper's
 sinusoid (A = pi/6, omega = 1 rad/s), at most A omega^3 h^3 / 6 = 9e-8 rad in theta_d,
 2.6e-5 rad/s in theta_d_dot and 5e-3 rad/s^2 in theta_d_ddot. It saves 900 messages a
-second to the controller and the recorder and 900 wake-ups of the trajectory node: on two
-cores the graph is bound by context switches, and this took about a fifth of the CPU time
-in real time and 1.23x -> 1.71x in lock-step. Lock-step stays deterministic (the controller
+second to the controller and the recorder (and, in real time, 900 wake-ups of the
+trajectory node): on two cores the graph is bound by context switches, and this took about
+a fifth of the CPU time in real time and lock-step from 1.23x to 1.4x real time.
+Lock-step stays deterministic (the controller
 waits for a setpoint stamped at or after its tick and uses the newest at or before it), and
 ``closed_loop.simulate(..., reference_rate_hz=REFERENCE_RATE_HZ)`` models the same graph.
 Override with ``--param trajectory.rate_hz:=1000``.
