@@ -4,8 +4,9 @@
 Offline scores of a recorded run, from the bag alone (plus its manifest when present).
 
 The tracking error is e = theta_d - theta with theta_d from ``reference`` and theta from
-``joint_states``, aligned by their header stamps: the reference is interpolated linearly
-at each joint-state stamp (exact where the stamps coincide, as in lock-step runs). The
+``joint_states``, aligned by their header stamps: at each joint-state stamp the newest
+setpoint at or before it is carried by its Taylor terms, as the controller does (exact
+where the stamps coincide; a reference without derivatives is interpolated linearly). The
 controller's own signals (``controller_state``) are never used for e, so a bag from any
 controller, or from a real driver, is scored the same way. s = e + alpha_s |e_dot|^gamma_s
 sgn(e_dot) (eq. (15)) is computed from e and e_dot when the NTSM gains are known, from the
@@ -33,6 +34,7 @@ from orthosis_ntsm.bounds import finite_time_bounds
 from orthosis_ntsm.errors import BagError, OrthosisError, ParameterError
 from orthosis_ntsm.metrics import chattering, max_abs, rms, tracking_metrics
 from orthosis_ntsm.params import LAWS, NTSM_PARAMS, PID_PARAMS, validated
+from orthosis_ntsm.reference import carried
 from orthosis_ntsm.topics import (CONTROLLER_STATE, CURRENT_COMMAND, DEFAULT_JOINT,
                                   HUMAN_TORQUE, JOINT_STATES, REFERENCE)
 
@@ -306,16 +308,22 @@ def align(path: str, js: TopicSeries, ref: TopicSeries) -> dict[str, Any]:
         notes.append('joint_states has no velocity: differentiated the position')
     ref_vel = ref.fields['velocity'][ref_idx]
     ref_acc = ref.fields['acceleration'][ref_idx]
-    if not np.all(np.isfinite(ref_vel)):
-        ref_vel = _derivative(ref_pos[ref_idx], rt)
-        notes.append('reference has no velocities: differentiated the positions')
-    if not np.all(np.isfinite(ref_acc)):
-        ref_acc = _derivative(ref_vel, rt)
-    theta_d = np.interp(t, rt, ref_pos[ref_idx])
-    theta_d_dot = np.interp(t, rt, ref_vel)
+    if np.all(np.isfinite(ref_vel)) and np.all(np.isfinite(ref_acc)):
+        newest = np.clip(np.searchsorted(rt, t, side='right') - 1, 0, len(rt) - 1)
+        theta_d, theta_d_dot, theta_d_ddot = carried(
+            (ref_pos[ref_idx][newest], ref_vel[newest], ref_acc[newest]), t - rt[newest])
+    else:
+        if not np.all(np.isfinite(ref_vel)):
+            ref_vel = _derivative(ref_pos[ref_idx], rt)
+            notes.append('reference has no velocities: differentiated the positions')
+        if not np.all(np.isfinite(ref_acc)):
+            ref_acc = _derivative(ref_vel, rt)
+        theta_d = np.interp(t, rt, ref_pos[ref_idx])
+        theta_d_dot = np.interp(t, rt, ref_vel)
+        theta_d_ddot = np.interp(t, rt, ref_acc)
     return {
         't_abs': t, 'theta': theta, 'theta_dot': theta_dot, 'theta_d': theta_d,
-        'theta_d_dot': theta_d_dot, 'theta_d_ddot': np.interp(t, rt, ref_acc),
+        'theta_d_dot': theta_d_dot, 'theta_d_ddot': theta_d_ddot,
         'js_log': js.log_time[js_idx].astype(np.float64) * 1e-9, 'stamped': js_stamped,
         'notes': notes,
     }

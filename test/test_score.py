@@ -71,7 +71,7 @@ def _stamp(t: float):
 def write_bag(path: Path, run: dict[str, np.ndarray], topics=ALL_TOPICS,
               storage: str = 'mcap', stamp_offset: float = TIME_ORIGIN,
               log_offset: float = TIME_ORIGIN, reference_lag: int = 0,
-              namespace: str = '') -> Path:
+              namespace: str = '', reference_every: int = 1) -> Path:
     """Write ``run`` as a rosbag2 bag of the topic contract; return the bag folder."""
     types = TYPESTORE.types
     header = types['std_msgs/msg/Header']
@@ -119,7 +119,7 @@ def write_bag(path: Path, run: dict[str, np.ndarray], topics=ALL_TOPICS,
             for i, topic in enumerate(('/clock', '/joint_states', '/human_torque',
                                        '/reference', '/current_command',
                                        '/controller_state')):
-                if topic in conns:
+                if topic in conns and (topic != '/reference' or k % reference_every == 0):
                     writer.write(conns[topic], log + 1000 * i,
                                  TYPESTORE.serialize_cdr(msgs[topic], msgtypes[topic]))
     return path
@@ -188,6 +188,19 @@ def test_reference_lag_is_undone_by_stamp_alignment(tmp_path, loop):
     # The last 5 joint states have no reference yet: they are left out, not extrapolated.
     assert len(run.t) == len(e_true) - 5
     np.testing.assert_allclose(run.e, e_true[:-5], atol=1e-12)
+
+
+def test_a_slower_reference_is_carried_by_its_taylor_terms(tmp_path, loop):
+    # A setpoint every 10 ms, as the runner publishes: theta_d at each joint state is the
+    # newest setpoint carried by theta_d_dot and theta_d_ddot (error <= A w^3 h^3 / 6 =
+    # 8.7e-8 rad for the paper's sinusoid; linear interpolation would be off by up to
+    # A w^2 h^2 / 8 = 6.5e-6 rad).
+    run = load_run(write_bag(tmp_path / 'bag', loop, reference_every=10))
+    k = np.rint(run.t / DT).astype(int)
+    assert len(k) >= len(loop['t']) - 10
+    error = np.abs(run.e - (loop['theta_d'] - loop['theta'])[k])
+    assert np.max(error) <= math.pi / 6 * 0.01 ** 3 / 6
+    assert np.max(error) > 1e-9
 
 
 def test_wall_clock_log_times_do_not_matter(tmp_path, loop):
