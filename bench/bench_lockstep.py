@@ -5,7 +5,9 @@ Lock-step speed of the full four-node graph: simulated seconds per wall second.
 
 Runs ``orthosis_experiment --mode lockstep`` on a scenario and reads the wall time of the
 stepping phase (from ~/start until /clock reaches the end; start-up and shutdown are
-reported separately) from its manifest. Target: >= 2x real time (issue 3).
+reported separately) from its manifest, and counts what the bag holds: a run whose recorder
+lost messages (a starved recorder falls behind the writers' keep-last history) does not
+count as fast. Target: >= 2x real time with a complete bag (issue 3).
 """
 
 import argparse
@@ -17,10 +19,13 @@ import sys
 import tempfile
 import time
 
+from orthosis_ntsm.bag_reader import bag_info
 from orthosis_ntsm.ros_env import localhost_env
 
 RESULTS = Path(__file__).resolve().parent / 'results'
 TARGET = 2.0
+PER_PERIOD = ('/joint_states', '/current_command', '/controller_state', '/human_torque')
+"""Topics with one message per control period (1 kHz)."""
 
 
 def main() -> int:
@@ -44,18 +49,26 @@ def main() -> int:
             print(done.stdout + done.stderr, file=sys.stderr)
             return 1
         manifest = json.loads((out / 'manifest.json').read_text())
+        counts = bag_info(out / 'bag').counts
     factor = manifest['realtime_factor']
+    steps = round(args.duration * 1000)
+    missing = {topic: max(0, steps - counts.get(topic, 0)) for topic in PER_PERIOD}
+    complete = not any(missing.values())
+    meets = factor >= TARGET and complete
     result = {
         'bench': 'lockstep', 'scenario': args.scenario, 'duration_s': args.duration,
         'stepping_wall_s': manifest['wall_time_s'], 'sim_s_per_wall_s': factor,
         'graph_connect_s': manifest['graph_connect_s'], 'total_wall_s': total,
-        'target': TARGET, 'meets_target': factor >= TARGET, 'cpus': os.cpu_count(),
+        'bag_counts': counts, 'missing_per_topic': missing, 'bag_complete': complete,
+        'target': TARGET, 'meets_target': meets, 'cpus': os.cpu_count(),
         'loadavg_1min': os.getloadavg()[0],
     }
     print(f'lock-step, {args.scenario}, {args.duration:g} s simulated: '
-          f'{factor:.2f} simulated s per wall s (target >= {TARGET:g}x: '
-          f'{"met" if factor >= TARGET else "NOT met"}); graph connected in '
-          f'{manifest["graph_connect_s"]:.2f} s; whole run {total:.1f} s wall')
+          f'{factor:.2f} simulated s per wall s, bag '
+          f'{"complete" if complete else f"MISSING {sum(missing.values())} messages"} '
+          f'(target >= {TARGET:g}x, complete: {"met" if meets else "NOT met"}); '
+          f'graph connected in {manifest["graph_connect_s"]:.2f} s; '
+          f'whole run {total:.1f} s wall')
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / 'bench_lockstep.json').write_text(json.dumps(result, indent=2) + '\n')
     return 0

@@ -93,8 +93,14 @@ Real time: SCHED_FIFO priority of the simulator and the controller (ros2_control
 
 Measured on the 2-core machine, 30 s at 1 kHz: with normal scheduling 10-22 ticks came more
 than 5 ms late and the state -> command latency was p50 0.3-0.6 ms, p99 2.6 ms; with
-priority 50, 1-10 ticks and p50 34 us, p99 1.0-2.0 ms (four runs). Lock-step runs keep
-normal scheduling: their loop never sleeps.
+priority 50, 1-10 ticks and p50 34 us, p99 1.0-2.0 ms (four runs).
+
+Lock-step runs keep normal scheduling. Measured (20 s of dummy, bench_lockstep.py): with
+the simulator, controller and trajectory at priority 50 the loop ran at 2.1-2.4x real
+time, but only by starving the recorder, which lost 3-12 % of the messages in 3 of 4 runs
+(gaps of 60-650 ms: the writers' keep-last history moved on). With the recorder one
+priority above the loop the bags were complete and the loop no faster than with normal
+scheduling (1.27-1.56x against 1.23-1.60x, interleaved runs).
 """
 
 RT_NODES = ('sim', 'controller')
