@@ -14,8 +14,8 @@
   sends arms a timer that fires at once on the participant's event thread, which then
   contends for the writer's lock: measured in a lock-step run, 4-5 event-thread wake-ups
   per control period in the simulator and the controller (5650/s), and twice the
-  preemptions of their main threads. With 10 ms: 680/s, graph CPU per simulated second
-  -9 %. The cost is that a sample lost in transport is resent no sooner than 10 ms after
+  preemptions of their main threads. With 10 ms: 680/s, and the graph's CPU time per
+  simulated second 6-17 % lower (three pairs of runs). The cost is that a sample lost in transport is resent no sooner than 10 ms after
   it was sent; on loopback shared memory samples are not lost, and the simulator's stall
   republish and the controller's watchdogs do not rely on resends.
 -->
