@@ -34,6 +34,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 from orthosis_ntsm.errors import OrthosisError
@@ -75,7 +76,14 @@ def events_executor(context: Context) -> Executor:
 
 
 SPIN_TIMEOUT = 0.1
-"""Longest wait of one ``spin_once`` [s]: how soon a stop request is seen."""
+"""
+How long one turn of the spin loop lasts [s]: how soon a stop request is seen.
+
+A turn spins until a future that nobody completes times out, so it runs every callback
+that comes in that time; ``spin_once`` would return after each one, and the loop's own
+Python (checking the stop request and the context) would run a few thousand times a
+second in a lock-step node.
+"""
 
 
 class StopRequest:
@@ -102,7 +110,7 @@ def spin(node: Node, make_executor: Callable[[Context], Executor] = events_execu
     executor.add_node(node)
     try:
         while node.context.ok() and not stop:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+            executor.spin_until_future_complete(Future(), timeout_sec=SPIN_TIMEOUT)
     finally:
         # Detach first: a node still attached to an EventsExecutor stays "in use", and
         # destroy_node() then waits for it (one such hang, at 100 % CPU, was seen).
