@@ -81,8 +81,8 @@ sinusoid (A = pi/6, omega = 1 rad/s), at most A omega^3 h^3 / 6 = 9e-8 rad in th
 second to the controller and the recorder (and, in real time, 900 wake-ups of the
 trajectory node): on two cores the graph is bound by context switches, and this took about
 a fifth of the CPU time in real time and lock-step from 1.23x to 1.4x real time.
-Lock-step stays deterministic (the controller
-waits for a setpoint stamped at or after its tick and uses the newest at or before it), and
+Lock-step stays deterministic (the controller waits for a setpoint stamped at or after its
+tick and uses the newest at or before it), and
 ``closed_loop.simulate(..., reference_rate_hz=REFERENCE_RATE_HZ)`` models the same graph.
 Override with ``--param trajectory.rate_hz:=1000``.
 """
