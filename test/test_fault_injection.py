@@ -125,10 +125,15 @@ def start_closed_loop(graph: Graph, mode: str, tag: str = '') -> NodeProc:
         graph.obs.start_sim()
     elif tag == '':
         # Real time: enable once data flows (autostart would enable on the very first state,
-        # while the graph's discovery still delays messages).
+        # while the graph's discovery still delays messages), and once the controller says
+        # it could: the observer's own link to the simulator may come up before the
+        # controller's (seen once in CI: 200 states here, none there yet).
         seen = len(graph.obs.states)
         graph.obs.wait_for(lambda: len(graph.obs.states) > seen + 200, 'joint states',
                            30.0, graph.live())
+        graph.obs.wait_diag(lambda v: v.get('ready_to_enable') == 'True', 'ready to enable',
+                            after=len(graph.obs.diagnostics), timeout=30.0,
+                            procs=graph.live())
         response = graph.obs.enable(True)
         assert response.success, response.message
     return sim
