@@ -34,6 +34,8 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=10.0, help='simulated seconds')
     parser.add_argument('--scenario', default='dummy')
     parser.add_argument('--domain-id', type=int, default=None)
+    parser.add_argument('--rt-priority', type=int, default=None,
+                        help="orthosis_experiment's --rt-priority (default: the runner's)")
     args = parser.parse_args()
     env = localhost_env(os.environ)
     with tempfile.TemporaryDirectory() as tmp:
@@ -42,6 +44,8 @@ def main() -> int:
                '--mode', 'lockstep', '--duration', str(args.duration), '--out', str(out)]
         if args.domain_id is not None:
             cmd += ['--domain-id', str(args.domain_id)]
+        if args.rt_priority is not None:
+            cmd += ['--rt-priority', str(args.rt_priority)]
         start = time.monotonic()
         done = subprocess.run(cmd, env=env, capture_output=True, text=True)
         total = time.monotonic() - start
@@ -57,6 +61,7 @@ def main() -> int:
     meets = factor >= TARGET and complete
     result = {
         'bench': 'lockstep', 'scenario': args.scenario, 'duration_s': args.duration,
+        'rt_priority': args.rt_priority,
         'stepping_wall_s': manifest['wall_time_s'], 'sim_s_per_wall_s': factor,
         'graph_connect_s': manifest['graph_connect_s'], 'total_wall_s': total,
         'bag_counts': counts, 'missing_per_topic': missing, 'bag_complete': complete,

@@ -9,5 +9,6 @@
     autostart: false        # start at once instead of waiting for ~/start
     command_timeout: 0.05   # [s] realtime: zero current when no command for this long
     stall_timeout: 0.2      # [s] lockstep: republish joint_states and /clock after a stall
+    recorder_lead: 0.0      # [s] lockstep: hold commands while the recorder lags more; 0 = off
     joint_name: knee
     diagnostics_rate_hz: 2.0  # [Hz] /diagnostics (steady clock), plus one at start and end

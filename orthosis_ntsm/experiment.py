@@ -87,24 +87,38 @@ tick and uses the newest at or before it), and
 Override with ``--param trajectory.rate_hz:=1000``.
 """
 
+RECORDER_LEAD = 0.25
+"""
+Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
+
+The writers keep the last 1000 samples (1 s at 1 kHz); a recorder further behind than that
+loses the oldest. The simulator holds a command while it is more than 0.25 s of sim time
+ahead of the recorder's ``recorder_progress``: a quarter of the history, and 25 of the
+recorder's 10 ms batches, so the loop rarely waits for a recorder that keeps up.
+"""
+
 DEFAULT_RT_PRIORITY = 50
 """
-Real time: SCHED_FIFO priority of the simulator and the controller (ros2_control's default).
+SCHED_FIFO priority of the control loop's nodes (ros2_control's default for its loop).
 
-Measured on the 2-core machine, 30 s at 1 kHz: with normal scheduling 10-22 ticks came more
-than 5 ms late and the state -> command latency was p50 0.3-0.6 ms, p99 2.6 ms; with
-priority 50, 1-10 ticks and p50 34 us, p99 1.0-2.0 ms (four runs).
+Real time, the simulator and the controller: measured on the 2-core machine, 30 s at
+1 kHz, with normal scheduling 10-22 ticks came more than 5 ms late and the state -> command
+latency was p50 0.3-0.6 ms, p99 2.6 ms; with priority 50, 1-10 ticks and p50 34 us, p99
+1.0-2.0 ms (four runs).
 
-Lock-step runs keep normal scheduling. Measured (20 s of dummy, bench_lockstep.py): with
-the simulator, controller and trajectory at priority 50 the loop ran at 2.1-2.4x real
-time, but only by starving the recorder, which lost 3-12 % of the messages in 3 of 4 runs
-(gaps of 60-650 ms: the writers' keep-last history moved on). With the recorder one
-priority above the loop the bags were complete and the loop no faster than with normal
-scheduling (1.27-1.56x against 1.23-1.60x, interleaved runs).
+Lock-step, the simulator, the controller and the trajectory: a period is a chain of
+wake-ups (command -> simulator -> joint_states and /clock -> controller -> command), and
+under normal scheduling each waits its turn behind the recorder. The recorder stays at
+normal scheduling and the simulator paces itself by its progress (RECORDER_LEAD): without
+that pacing the loop at priority 50 starved the recorder, which lost 3-12 % of the
+messages in 3 of 4 runs (the writers' keep-last history moved on). Measured with
+bench_lockstep.py (20 s of dummy, bags complete): priority 50 2.13-2.65x real time in 7
+runs (1.64-1.90x in 4 earlier ones), normal scheduling 1.50-1.76x in 3 runs interleaved
+with 3 of those.
 """
 
-RT_NODES = ('sim', 'controller')
-"""The nodes of the control loop, which get DEFAULT_RT_PRIORITY in real time."""
+RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}
+"""Per mode, the nodes that get ``--rt-priority``."""
 
 
 def parse_param(text: str) -> tuple[str, str, str]:
@@ -145,7 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', required=True, type=Path, help='output folder DIR')
     parser.add_argument('--rt-priority', type=int, default=DEFAULT_RT_PRIORITY,
                         choices=range(0, 100), metavar='{0..99}',
-                        help='realtime: SCHED_FIFO priority of the simulator and controller '
+                        help='SCHED_FIFO priority of the simulator and controller (in '
+                             'lock-step also of the trajectory publisher) '
                              f'(default {DEFAULT_RT_PRIORITY}, as ros2_control; 0 = normal '
                              'scheduling; without the permission the nodes say so and run on)')
     parser.add_argument('--controller', choices=LAWS, default='ntsm', help='control law')
@@ -185,7 +200,8 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
     params: dict[str, dict[str, str]] = {
         'recorder': {**common, RECORDER_OUTPUT: str(args.out / 'bag')},
         'sim': {'mode': args.mode, 'scenario': str(scenario.source or args.scenario),
-                'time_origin': repr(TIME_ORIGIN), 'duration': repr(duration)},
+                'time_origin': repr(TIME_ORIGIN), 'duration': repr(duration),
+                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else {})},
         'controller': {**common, 'autostart': 'true', 'law': args.controller,
                        **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
                           else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT)}),
@@ -208,7 +224,7 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
         for name, value in params[key].items():
             ros_args += ['-p', f'{name}:={value}']
         env = ({RT_PRIORITY_VARIABLE: str(args.rt_priority)}
-               if not sim_time and key in RT_NODES and args.rt_priority > 0 else {})
+               if key in RT_NODES[args.mode] and args.rt_priority > 0 else {})
         specs.append(NodeSpec(key, exe, module, ros_args, env))
     return specs
 

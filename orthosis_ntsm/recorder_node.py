@@ -19,6 +19,10 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   stamps stay inside the messages; the scorer aligns by them.
 - Crash safety: see :mod:`orthosis_ntsm.bag_writer`; a steady-clock timer also flushes
   every ``flush_period`` when traffic stops.
+- Progress: every 10 ms (steady clock) it publishes the log time of the newest message
+  written on ``recorder_progress``, when it moved. A lock-step simulator with
+  ``recorder_lead > 0`` waits on it, so a recorder starved of CPU falls behind by at most
+  that much sim time and never loses messages to the writers' keep-last history.
 - SIGINT and SIGTERM (handled by :func:`orthosis_ntsm.ros_node_main.run`) end the spin;
   the bag is then closed completely (summary, footer, metadata.yaml).
 """
@@ -35,6 +39,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -43,6 +48,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from orthosis_ntsm import ros_node_main
 from orthosis_ntsm.ros_node_main import BatchingExecutor
@@ -50,7 +56,9 @@ from orthosis_ntsm.bag_writer import BagWriter, STORAGES
 from orthosis_ntsm.errors import ParameterError
 from orthosis_ntsm.ros_drain import create_draining_subscription
 from orthosis_ntsm.ros_drain import drain
+from orthosis_ntsm.ros_qos import PROGRESS_QOS
 from orthosis_ntsm.topics import CONTRACT
+from orthosis_ntsm.topics import RECORDER_PROGRESS
 
 NODE_NAME = 'bag_recorder'
 DEFAULT_DEPTH = 1000
@@ -137,6 +145,11 @@ class BagRecorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
+        self._newest_log_ns: int | None = None
+        self._progress_ns: int | None = None
+        self._progress_pub = self.create_publisher(ClockMsg, RECORDER_PROGRESS, PROGRESS_QOS)
+        self._progress_timer = self.create_timer(BATCH_PERIOD, self._publish_progress,
+                                                 clock=steady)
         self.get_logger().info(f'recording {self._wanted} to {self._writer.path} ({storage})')
         self.discover()
 
@@ -177,12 +190,20 @@ class BagRecorder(Node):
         writer = self._writer
 
         def write(data: bytes) -> None:
-            writer.write(conn, clock.now().nanoseconds, data)
+            self._newest_log_ns = log_ns = clock.now().nanoseconds
+            writer.write(conn, log_ns, data)
 
         subscription = create_draining_subscription(
             self, cls, topic, write, compatible_qos(profiles), raw=True)
         self._readers[topic] = (subscription, write)
         self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def _publish_progress(self) -> None:
+        """Publish the newest log time written, if it moved since the last time."""
+        if self._newest_log_ns is not None and self._newest_log_ns != self._progress_ns:
+            self._progress_ns = self._newest_log_ns
+            self._progress_pub.publish(
+                ClockMsg(clock=Time(nanoseconds=self._progress_ns).to_msg()))
 
     def close(self) -> str:
         """Write what the subscriptions still hold, close the bag completely; return a summary."""

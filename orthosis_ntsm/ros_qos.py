@@ -20,3 +20,6 @@ lock-step runs; a second of history covers any stall it survives. Best-effort
 (sensor-data) QoS would be wrong for a command, and transient-local would hand a late
 joiner a stale one.
 """
+
+PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+"""recorder_progress: reliable, keep last 1 (only the newest value matters)."""

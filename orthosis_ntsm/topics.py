@@ -8,6 +8,8 @@ CURRENT_COMMAND = 'current_command'
 CONTROLLER_STATE = 'controller_state'
 HUMAN_TORQUE = 'human_torque'
 CLOCK = '/clock'
+RECORDER_PROGRESS = 'recorder_progress'
+"""rosgraph_msgs/msg/Clock: the recorder's newest log time written (lock-step pacing)."""
 
 CONTRACT: dict[str, str] = {
     JOINT_STATES: 'sensor_msgs/msg/JointState',

@@ -52,12 +52,14 @@ from orthosis_ntsm.ros_diagnostics import status_array
 from orthosis_ntsm.ros_diagnostics import WARN
 from orthosis_ntsm.ros_drain import create_draining_subscription
 from orthosis_ntsm.ros_qos import DATA_QOS
+from orthosis_ntsm.ros_qos import PROGRESS_QOS
 from orthosis_ntsm.params import ParamSpec
 from orthosis_ntsm.topics import CLOCK
 from orthosis_ntsm.topics import CURRENT_COMMAND
 from orthosis_ntsm.topics import DEFAULT_JOINT
 from orthosis_ntsm.topics import HUMAN_TORQUE
 from orthosis_ntsm.topics import JOINT_STATES
+from orthosis_ntsm.topics import RECORDER_PROGRESS
 from orthosis_sim.world import SimCore
 
 NODE_NAME = 'orthosis_sim'
@@ -83,6 +85,10 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('stall_timeout', 0.2, 's',
               'lockstep: republish the last joint_states and /clock after this long without '
               'a command (wall clock)', low=0.0, high=60.0, low_open=True),
+    ParamSpec('recorder_lead', 0.0, 's',
+              'lockstep: hold a command while the recorder (recorder_progress) is more than '
+              'this much sim time behind, so a recorder short of CPU loses nothing; 0 = '
+              'never wait', low=0.0, high=60.0),
     ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into joint_states'),
     ParamSpec('diagnostics_rate_hz', 2.0, 'Hz',
               'rate of /diagnostics (steady clock); one also goes out at start and at the end',
@@ -95,6 +101,9 @@ START_ONLY = ('mode', 'scenario', 'time_origin', 'joint_name')
 
 CLOCK_QOS = DATA_QOS
 """/clock: reliable publisher; rclpy's time source subscribes best effort, depth 1."""
+
+RECORDER_WAIT_TIMEOUT = 1.0
+"""Wall seconds a held command waits for recorder_progress before stepping on anyway."""
 
 
 class OrthosisSim(Node):
@@ -120,6 +129,12 @@ class OrthosisSim(Node):
         self._last_command = -math.inf   # time.monotonic() of the last command
         self._timed_out = True
         self._last_state: JointState | None = None
+        self._recorder_lead_ns = round(float(values['recorder_lead']) * 1e9)
+        self._recorded_ns: int | None = None   # the recorder's newest log time
+        self._held: list[float] = []           # commands waiting for the recorder
+        self._progress_at = -math.inf         # time.monotonic() of the newest progress
+        self.recorder_waits = 0
+        """Times a command was held for the recorder (lock-step pacing)."""
         self.started = False
         self.finished = False
         self.commands = 0
@@ -135,6 +150,8 @@ class OrthosisSim(Node):
                            if self.mode == 'lockstep' else None)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         create_draining_subscription(self, Float64, CURRENT_COMMAND, self._on_command, DATA_QOS)
+        self.create_subscription(Clock, RECORDER_PROGRESS, self._on_recorder_progress,
+                                 PROGRESS_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._diagnostics_timer = self.create_timer(
@@ -164,6 +181,7 @@ class OrthosisSim(Node):
         values = ros_params.read(self, SIM_PARAMS)
         self._duration = float(values['duration'])
         self._command_timeout = float(values['command_timeout'])
+        self._recorder_lead_ns = round(float(values['recorder_lead']) * 1e9)
         if 'diagnostics_rate_hz' in names:
             self.destroy_timer(self._diagnostics_timer)
             self._diagnostics_timer = self.create_timer(
@@ -238,12 +256,47 @@ class OrthosisSim(Node):
         if not self.started or self.finished:
             self.rejected += 1
             return
+        if self._held or self._recorder_behind():
+            self.recorder_waits += not self._held
+            self._held.append(current)
+            return
+        self._step(current)
+
+    def _step(self, current: float) -> None:
+        """Lock-step: advance one period with ``current`` and publish the new state."""
+        if self.finished:
+            self.rejected += 1
+            return
         self._advance(current)
         self._publish_state()
         if self._end_reached():
             self._finish()
 
+    def _recorder_behind(self) -> bool:
+        """Return True when the recorder is more than ``recorder_lead`` behind (lock-step)."""
+        return (self._recorder_lead_ns > 0 and self._recorded_ns is not None
+                and self.time_ns - self._recorded_ns > self._recorder_lead_ns)
+
+    def _on_recorder_progress(self, msg: Clock) -> None:
+        self._recorded_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
+        self._progress_at = time.monotonic()
+        self._release_held()
+
+    def _release_held(self) -> None:
+        """Step the held commands, in order, while the recorder keeps up."""
+        while self._held and not self._recorder_behind():
+            self._step(self._held.pop(0))
+
     def _check_stall(self) -> None:
+        if self._held:
+            if time.monotonic() - self._progress_at >= RECORDER_WAIT_TIMEOUT:
+                self.get_logger().warning(
+                    f'no recorder_progress for {RECORDER_WAIT_TIMEOUT:g} s while holding a '
+                    'command for the recorder; stepping on without waiting for it')
+                self._recorded_ns = None
+                self._release_held()
+            self._last_command = time.monotonic()
+            return
         if time.monotonic() - self._last_command < self._stall_timeout:
             return
         self.stalls += 1
@@ -317,7 +370,7 @@ class OrthosisSim(Node):
                   ('t', f'{self.scenario_time:.9f}'), ('time_ns', self.time_ns),
                   ('steps', self._steps), ('duration', f'{self._duration:g}'),
                   ('commands', self.commands), ('rejected', self.rejected),
-                  ('stalls', self.stalls))
+                  ('stalls', self.stalls), ('recorder_waits', self.recorder_waits))
         self._diagnostics_pub.publish(status_array(self, 'simulator', level, message,
                                                    self.joint_name, values))
 

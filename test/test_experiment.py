@@ -41,6 +41,23 @@ def test_parse_param_routes_to_nodes():
     assert parse_param('trajectory_publisher.mean:=0.8') == ('trajectory', 'mean', '0.8')
 
 
+@pytest.mark.parametrize('mode,loop', [('lockstep', {'sim', 'controller', 'trajectory'}),
+                                       ('realtime', {'sim', 'controller'})])
+def test_rt_priority_goes_to_the_loop_nodes_of_the_mode(tmp_path, mode, loop):
+    from orthosis_ntsm.experiment import build_parser, node_specs
+    from orthosis_sim.scenario import load_scenario
+
+    def prioritised(*extra):
+        args = build_parser().parse_args(
+            ['--scenario', 'dummy', '--mode', mode, '--out', str(tmp_path), *extra])
+        specs = node_specs(args, load_scenario('dummy'), 1.0)
+        return {spec.key: spec.env.get('ORTHOSIS_RT_PRIORITY') for spec in specs}
+
+    assert prioritised() == {key: ('50' if key in loop else None)
+                             for key in ('recorder', 'sim', 'controller', 'trajectory')}
+    assert set(prioritised('--rt-priority', '0').values()) == {None}
+
+
 def test_short_lockstep_run_leaves_bag_and_manifest(tmp_path, ros_env):
     from orthosis_ntsm.bag_reader import bag_info
 

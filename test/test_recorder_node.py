@@ -164,3 +164,48 @@ def test_sigkill_keeps_data_up_to_one_second_before(ros_env, tmp_path: Path) -> 
     assert np.array_equal(data, np.arange(len(data), dtype=float))
     sent_before = sum(1 for t in sent_ns if t <= kill_ns - 1e9)
     assert len(data) >= sent_before
+
+
+def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> None:
+    # recorder_progress (what a lock-step simulator paces itself by) carries the log time
+    # of the newest message written, and moves only when something new was written.
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from orthosis_ntsm.recorder_node import BagRecorder
+
+    pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']))
+    recorder = BagRecorder(context=pubs.context, parameter_overrides=[
+        rclpy.parameter.Parameter('output', value=str(tmp_path / 'bag'))])
+    progress: list[int] = []
+    pubs.node.create_subscription(
+        Clock, 'recorder_progress',
+        lambda m: progress.append(m.clock.sec * 10**9 + m.clock.nanosec), 10)
+    executor = SingleThreadedExecutor(context=pubs.context)
+    executor.add_node(recorder)
+    executor.add_node(pubs.node)
+
+    def spin_until(condition) -> None:
+        deadline = time.monotonic() + TIMEOUT
+        while not condition():
+            assert time.monotonic() < deadline, 'timed out'
+            executor.spin_once(timeout_sec=0.05)
+
+    spin_until(lambda: pubs.states.get_subscription_count() > 0
+               and pubs.command.get_subscription_count() > 0)
+    assert progress == []                        # nothing written, nothing announced
+    for i in range(20):
+        pubs.publish(i)
+    spin_until(lambda: sum(recorder._writer.counts.values()) == 40
+               and progress and progress[-1] == recorder._newest_log_ns)
+    announced = len(progress)
+    for _ in range(5):                            # nothing new: no new progress
+        executor.spin_once(timeout_sec=0.02)
+    assert len(progress) == announced
+    executor.shutdown()
+    recorder.close()
+    recorder.destroy_node()
+    pubs.close()
+    with AnyReader([tmp_path / 'bag']) as reader:
+        log_times = [t for _c, t, _d in reader.messages()]
+    assert len(log_times) == 40 and progress[-1] == max(log_times)

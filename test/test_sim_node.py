@@ -14,6 +14,7 @@ rclpy = pytest.importorskip('rclpy')
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.time import Time  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
@@ -172,6 +173,53 @@ def test_lockstep_stall_republishes_without_stepping(rig):
     r.spin_until(lambda: len(r.states) >= 3 and len(r.clocks) >= 3)
     assert {stamp_ns(m) for m in r.states} == {T0_NS}
     assert r.sim.stalls >= 2 and len(r.clocks) >= 3 and set(r.clocks) == {T0_NS}
+
+
+def _progress(r: Rig, t_ns: int) -> None:
+    r.progress.publish(Clock(clock=Time(nanoseconds=t_ns).to_msg()))
+
+
+def test_lockstep_holds_commands_while_the_recorder_lags(rig):
+    # recorder_lead 3 ms: with the recorder at t0 the simulator steps while it is at most
+    # 3 ms ahead (to t0 + 4 ms), then holds; progress releases the held commands in order,
+    # one period each.
+    r = rig(start=True, stall_timeout=30.0, recorder_lead=0.003)
+    r.progress = r.node.create_publisher(Clock, 'recorder_progress', 10)
+    r.spin_until(lambda: r.states and r.progress.get_subscription_count() > 0)
+    _progress(r, T0_NS)
+    r.spin_until(lambda: r.sim._recorded_ns == T0_NS)
+    currents = [0.5, -0.25, 1.0, 0.0, 2.0, -1.0]
+    for current in currents:
+        r.pub.publish(Float64(data=current))
+    r.spin_until(lambda: r.sim.commands == 6 and len(r.states) >= 5)
+    assert len(r.states) == 5 and r.sim.recorder_waits == 1 and len(r.sim._held) == 2
+    _progress(r, T0_NS + PERIOD_NS)
+    r.spin_until(lambda: len(r.states) == 6)
+    assert len(r.sim._held) == 1
+    _progress(r, T0_NS + 5 * PERIOD_NS)
+    r.spin_until(lambda: len(r.states) == 7)
+    assert [stamp_ns(m) for m in r.states] == [T0_NS + k * PERIOD_NS for k in range(7)]
+    # The same commands without pacing give the same states: pacing only delays.
+    free = rig(start=True, stall_timeout=30.0)
+    free.spin_until(lambda: free.states)
+    for current in currents:
+        free.command(current)
+    assert [m.position[0] for m in free.states] == [m.position[0] for m in r.states]
+
+
+def test_lockstep_steps_on_when_the_recorder_goes_quiet(rig):
+    r = rig(start=True, stall_timeout=0.05, recorder_lead=0.001)
+    r.progress = r.node.create_publisher(Clock, 'recorder_progress', 10)
+    r.spin_until(lambda: r.states and r.progress.get_subscription_count() > 0)
+    _progress(r, T0_NS)
+    r.spin_until(lambda: r.sim._recorded_ns == T0_NS)
+    for _ in range(3):
+        r.pub.publish(Float64(data=0.0))
+    r.spin_until(lambda: r.sim._held)
+    held_at = time.monotonic()
+    r.spin_until(lambda: len(r.states) == 4, timeout=5.0)
+    assert time.monotonic() - held_at >= 0.9      # RECORDER_WAIT_TIMEOUT, 1 s
+    assert r.sim.stalls == 0                      # a held command is not a stall
 
 
 def test_start_service_and_no_step_before_start(rig):
