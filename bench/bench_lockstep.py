@@ -64,6 +64,7 @@ def main() -> int:
         'rt_priority': args.rt_priority,
         'stepping_wall_s': manifest['wall_time_s'], 'sim_s_per_wall_s': factor,
         'graph_connect_s': manifest['graph_connect_s'], 'total_wall_s': total,
+        'recorder_waits': manifest.get('simulator_status', {}).get('recorder_waits'),
         'bag_counts': counts, 'missing_per_topic': missing, 'bag_complete': complete,
         'target': TARGET, 'meets_target': meets, 'cpus': os.cpu_count(),
         'loadavg_1min': os.getloadavg()[0],
@@ -72,6 +73,8 @@ def main() -> int:
           f'{factor:.2f} simulated s per wall s, bag '
           f'{"complete" if complete else f"MISSING {sum(missing.values())} messages"} '
           f'(target >= {TARGET:g}x, complete: {"met" if meets else "NOT met"}); '
+          f'simulator held commands for the recorder '
+          f'{result["recorder_waits"]} times; '
           f'graph connected in {manifest["graph_connect_s"]:.2f} s; '
           f'whole run {total:.1f} s wall')
     RESULTS.mkdir(exist_ok=True)

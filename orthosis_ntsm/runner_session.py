@@ -183,6 +183,8 @@ class Session:
         self.log(f'done: {self.duration:g} s simulated in {wall:.2f} s wall '
                  f'({self.duration / wall:.2f}x real time)')
         manifest['parameters'].update(self.parameters(executor))
+        if self._status is not None:
+            manifest['simulator_status'] = dict(self._status)   # steps, stalls, waits, ...
         return 0
 
     def _on_status(self, values: dict[str, str]) -> None:

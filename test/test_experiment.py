@@ -81,6 +81,9 @@ def test_short_lockstep_run_leaves_bag_and_manifest(tmp_path, ros_env):
     assert params['/ntsm_controller']['use_sim_time'] is True
     assert params['/orthosis_sim']['duration'] == 2.0
     assert params['/trajectory_publisher']['time_origin'] == 1.0
+    status = manifest['simulator_status']      # the simulator's last /diagnostics report
+    assert status['phase'] == 'finished' and status['steps'] == '2000'
+    assert int(status['recorder_waits']) >= 0
     assert manifest['orphans'] == []
     assert all(group_gone(n['pid']) for n in manifest['nodes'].values())
     info = bag_info(out / 'bag')
