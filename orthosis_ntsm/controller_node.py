@@ -22,10 +22,9 @@ supervisor's own ``state_timeout`` watchdog covers data loss.
 
 from __future__ import annotations
 
-from collections import deque
 import math
 import time
-from typing import Mapping, NamedTuple, Sequence
+from typing import Mapping, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock
@@ -57,7 +56,6 @@ from orthosis_ntsm.params import NTSM_PARAMS
 from orthosis_ntsm.params import ParamSpec
 from orthosis_ntsm.params import PID_PARAMS
 from orthosis_ntsm.params import Value
-from orthosis_ntsm.reference import carried
 from orthosis_ntsm.safety import check_safety_params
 from orthosis_ntsm.safety import JointSample
 from orthosis_ntsm.safety import Reason
@@ -66,6 +64,8 @@ from orthosis_ntsm.safety import SafetyState
 from orthosis_ntsm.safety import SafetySupervisor
 from orthosis_ntsm.safety import STATE_STALLED
 from orthosis_ntsm.safety import TickStats
+from orthosis_ntsm.stamped import Setpoint
+from orthosis_ntsm.stamped import StampBuffer
 from orthosis_ntsm.topics import CONTROLLER_STATE
 from orthosis_ntsm.topics import CURRENT_COMMAND
 from orthosis_ntsm.topics import JOINT_STATES
@@ -134,57 +134,11 @@ INPUT_QOS = DATA_QOS
 joint_states, reference, estop: reliable, keep last 1000, volatile (matches the simulator
 and the trajectory publisher; a best-effort publisher does not match a reliable reader)."""
 
-BUFFER_SIZE = 32
-"""Joint states and references kept for the pending-tick rule."""
-
 PENDING_TIMEOUT = 1.0
 """Wall seconds after which a pending lock-step tick completes with the data at hand."""
 
 REFERENCE_HOLD_AFTER = 0.1
 """Real time: a reference older than this [s] is held (theta_d fixed, derivatives 0)."""
-
-
-class Setpoint(NamedTuple):
-    """One reference setpoint: time [ns] and theta_d, theta_d_dot, theta_d_ddot."""
-
-    stamp_ns: int
-    theta_d: float
-    theta_d_dot: float
-    theta_d_ddot: float
-
-    def at(self, t_ns: int) -> tuple[float, float, float]:
-        """Return the setpoint evaluated at ``t_ns`` by its Taylor terms."""
-        sample = self.theta_d, self.theta_d_dot, self.theta_d_ddot
-        return sample if t_ns == self.stamp_ns else carried(sample, (t_ns - self.stamp_ns) / 1e9)
-
-
-class StampBuffer:
-    """The last few items in stamp order, for 'newest with stamp <= t' look-ups."""
-
-    def __init__(self, size: int = BUFFER_SIZE) -> None:
-        """Keep at most ``size`` items."""
-        self._items: deque[tuple[int, object]] = deque(maxlen=size)
-
-    def add(self, stamp_ns: int, item: object) -> None:
-        """Append ``item``; a stamp older than the newest one restarts the buffer."""
-        if self._items and stamp_ns < self._items[-1][0]:
-            self._items.clear()
-        self._items.append((stamp_ns, item))
-
-    def clear(self) -> None:
-        """Forget everything."""
-        self._items.clear()
-
-    def newest(self) -> object | None:
-        """Return the newest item, or None."""
-        return self._items[-1][1] if self._items else None
-
-    def at_or_before(self, t_ns: int) -> object | None:
-        """Return the newest item with stamp <= ``t_ns``, or None."""
-        for stamp_ns, item in reversed(self._items):
-            if stamp_ns <= t_ns:
-                return item
-        return None
 
 
 def stamp_ns(stamp) -> int:
