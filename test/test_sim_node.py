@@ -25,6 +25,7 @@ from orthosis_ntsm.ros_diagnostics import values_of  # noqa: E402
 from orthosis_sim.scenario import load_scenario  # noqa: E402
 from orthosis_sim.sim_node import OrthosisSim  # noqa: E402
 from orthosis_sim.sim_node import SIM_PARAMS  # noqa: E402
+from orthosis_sim.world import SimCore  # noqa: E402
 
 pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parent.parent
@@ -179,15 +180,21 @@ def _progress(r: Rig, t_ns: int) -> None:
     r.progress.publish(Clock(clock=Time(nanoseconds=t_ns).to_msg()))
 
 
-def test_lockstep_holds_commands_while_the_recorder_lags(rig):
-    # recorder_lead 3 ms: with the recorder at t0 the simulator steps while it is at most
-    # 3 ms ahead (to t0 + 4 ms), then holds; progress releases the held commands in order,
-    # one period each.
-    r = rig(start=True, stall_timeout=30.0, recorder_lead=0.003)
+def paced_rig(rig, **params) -> Rig:
+    """Return a started lock-step rig whose simulator has heard the recorder at t0."""
+    r = rig(start=True, **params)
     r.progress = r.node.create_publisher(Clock, 'recorder_progress', 10)
     r.spin_until(lambda: r.states and r.progress.get_subscription_count() > 0)
     _progress(r, T0_NS)
     r.spin_until(lambda: r.sim._recorded_ns == T0_NS)
+    return r
+
+
+def test_lockstep_holds_commands_while_the_recorder_lags(rig):
+    # recorder_lead 3 ms: with the recorder at t0 the simulator steps while it is at most
+    # 3 ms ahead (to t0 + 4 ms), then holds; progress releases the held commands in order,
+    # one period each.
+    r = paced_rig(rig, stall_timeout=30.0, recorder_lead=0.003)
     currents = [0.5, -0.25, 1.0, 0.0, 2.0, -1.0]
     for current in currents:
         r.pub.publish(Float64(data=current))
@@ -199,20 +206,17 @@ def test_lockstep_holds_commands_while_the_recorder_lags(rig):
     _progress(r, T0_NS + 5 * PERIOD_NS)
     r.spin_until(lambda: len(r.states) == 7)
     assert [stamp_ns(m) for m in r.states] == [T0_NS + k * PERIOD_NS for k in range(7)]
-    # The same commands without pacing give the same states: pacing only delays.
-    free = rig(start=True, stall_timeout=30.0)
-    free.spin_until(lambda: free.states)
-    for current in currents:
-        free.command(current)
-    assert [m.position[0] for m in free.states] == [m.position[0] for m in r.states]
+    # The same steps as the core without pacing: pacing only delays.
+    core = SimCore.from_scenario('dummy')
+    expected = [core.measured_position()]
+    for k, current in enumerate(currents, start=1):
+        core.step(current, k)
+        expected.append(core.measured_position())
+    assert [m.position[0] for m in r.states] == expected
 
 
 def test_lockstep_steps_on_when_the_recorder_goes_quiet(rig):
-    r = rig(start=True, stall_timeout=0.05, recorder_lead=0.001)
-    r.progress = r.node.create_publisher(Clock, 'recorder_progress', 10)
-    r.spin_until(lambda: r.states and r.progress.get_subscription_count() > 0)
-    _progress(r, T0_NS)
-    r.spin_until(lambda: r.sim._recorded_ns == T0_NS)
+    r = paced_rig(rig, stall_timeout=0.05, recorder_lead=0.001)
     for _ in range(3):
         r.pub.publish(Float64(data=0.0))
     r.spin_until(lambda: r.sim._held)
