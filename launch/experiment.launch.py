@@ -4,10 +4,12 @@
 Launch the simulator, controller, trajectory and recorder nodes (for ros2 launch).
 
 ``ros2 launch orthosis_ntsm experiment.launch.py scenario:=dummy mode:=lockstep``.
-Unlike ``orthosis_experiment`` this does not wait for the graph before starting: the
-simulator is given ``autostart:=true`` and, in lock-step, republishes its state after
-``stall_timeout`` until the controller answers. Stop it with Ctrl-C; the recorder closes
-its bag on SIGINT.
+The nodes get the settings ``orthosis_experiment`` gives them (the 100 Hz reference, the
+controller's watchdog timeouts, recorder pacing and SCHED_FIFO for the loop), taken from
+:mod:`orthosis_ntsm.experiment`. Unlike the runner this does not wait for the graph before
+starting: the simulator is given ``autostart:=true`` and, in lock-step, republishes its
+state after ``stall_timeout`` until the controller answers. Stop it with Ctrl-C; the
+recorder closes its bag on SIGINT.
 """
 
 from launch import LaunchDescription
@@ -16,8 +18,16 @@ from launch.actions import OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from orthosis_ntsm.experiment import CONTROLLER_STALL_TIMEOUT
+from orthosis_ntsm.experiment import CONTROLLER_STATE_TIMEOUT
+from orthosis_ntsm.experiment import DEFAULT_RT_PRIORITY
+from orthosis_ntsm.experiment import RECORDER_LEAD
+from orthosis_ntsm.experiment import REFERENCE_RATE_HZ
+from orthosis_ntsm.experiment import RT_NODES
+from orthosis_ntsm.experiment import TIME_ORIGIN
+from orthosis_ntsm.ros_env import RT_PRIORITY_VARIABLE
+
 PACKAGE = 'orthosis_ntsm'
-TIME_ORIGIN = 1.0
 
 
 def _nodes(context, *args, **kwargs):
@@ -25,24 +35,28 @@ def _nodes(context, *args, **kwargs):
     def arg(name: str) -> str:
         return LaunchConfiguration(name).perform(context)
 
-    lockstep = arg('mode') == 'lockstep'
+    mode = arg('mode')
+    lockstep = mode == 'lockstep'
     namespace = arg('namespace')
     common = {'use_sim_time': lockstep}
-    sim = {'mode': arg('mode'), 'scenario': arg('scenario'), 'autostart': True,
-           'time_origin': TIME_ORIGIN, 'duration': float(arg('duration'))}
-    controller = {**common, 'autostart': True, 'law': arg('law')}
-    trajectory = {**common, 'time_origin': TIME_ORIGIN if lockstep else -1.0}
+    sim = {'mode': mode, 'scenario': arg('scenario'), 'autostart': True,
+           'time_origin': TIME_ORIGIN, 'duration': float(arg('duration')),
+           **({'recorder_lead': RECORDER_LEAD} if lockstep else {})}
+    controller = {**common, 'autostart': True, 'law': arg('law'),
+                  **({'stall_timeout': CONTROLLER_STALL_TIMEOUT} if lockstep
+                     else {'state_timeout': CONTROLLER_STATE_TIMEOUT})}
+    trajectory = {**common, 'rate_hz': REFERENCE_RATE_HZ,
+                  'time_origin': TIME_ORIGIN if lockstep else -1.0}
     recorder = {**common, 'output': arg('bag')}
+    nodes = (('recorder', 'bag_recorder', recorder), ('sim', 'orthosis_sim', sim),
+             ('controller', 'ntsm_controller', controller),
+             ('trajectory', 'trajectory_publisher', trajectory))
     return [
-        Node(package=PACKAGE, executable='bag_recorder', namespace=namespace,
-             parameters=[recorder], output='screen'),
-        Node(package=PACKAGE, executable='orthosis_sim', namespace=namespace,
-             parameters=[sim], output='screen'),
-        Node(package=PACKAGE, executable='ntsm_controller', namespace=namespace,
-             parameters=[controller], output='screen'),
-        Node(package=PACKAGE, executable='trajectory_publisher', namespace=namespace,
-             parameters=[trajectory], output='screen'),
-    ]
+        Node(package=PACKAGE, executable=executable, namespace=namespace,
+             parameters=[parameters], output='screen',
+             additional_env=({RT_PRIORITY_VARIABLE: str(DEFAULT_RT_PRIORITY)}
+                             if key in RT_NODES.get(mode, ()) else {}))
+        for key, executable, parameters in nodes]
 
 
 def generate_launch_description() -> LaunchDescription:
