@@ -113,6 +113,9 @@ def main() -> int:
         'simulator_ticks': period_stats(states), 'controller_ticks': period_stats(commands),
         'latency_p50_us': float(np.percentile(lat, 50)) if len(lat) else None,
         'latency_p99_us': float(np.percentile(lat, 99)) if len(lat) else None,
+        'latency_percentiles_us': ({str(q): float(np.percentile(lat, q))
+                                    for q in (10, 50, 90, 95, 98, 99, 99.9)}
+                                   if len(lat) else None),
         'baseline': floor,
         'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,
                     'late_over_5ms': 0},
