@@ -103,8 +103,9 @@ SCHED_FIFO priority of the control loop's nodes (ros2_control's default for its 
 
 Real time, the simulator and the controller: measured on the 2-core machine, 30 s at
 1 kHz, with normal scheduling 10-22 ticks came more than 5 ms late and the state -> command
-latency was p50 0.3-0.6 ms, p99 2.6 ms; with priority 50, 1-10 ticks and p50 34 us, p99
-1.0-2.0 ms (four runs).
+latency was p50 0.3-0.6 ms, p99 2.6 ms; with priority 50, 1-10 ticks and p99 1.0-2.3 ms
+(p50 34-79 us or 0.7-0.9 ms, depending on whether the two timers settled with the
+controller's just after or just before the simulator's).
 
 Lock-step, the simulator, the controller and the trajectory: a period is a chain of
 wake-ups (command -> simulator -> joint_states and /clock -> controller -> command), and
