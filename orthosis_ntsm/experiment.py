@@ -113,9 +113,9 @@ under normal scheduling each waits its turn behind the recorder. The recorder st
 normal scheduling and the simulator paces itself by its progress (RECORDER_LEAD): without
 that pacing the loop at priority 50 starved the recorder, which lost 3-12 % of the
 messages in 3 of 4 runs (the writers' keep-last history moved on). Measured with
-bench_lockstep.py (20 s of dummy, bags complete): priority 50 2.13-2.65x real time in 7
-runs (1.64-1.90x in 4 earlier ones), normal scheduling 1.50-1.76x in 3 runs interleaved
-with 3 of those.
+bench_lockstep.py (20 s of dummy, bags complete): priority 50 2.12-2.65x real time in 11
+of 17 runs and 1.64-1.99x in the others, normal scheduling 1.50-1.76x in 3 runs
+interleaved with 3 of those.
 """
 
 RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}
