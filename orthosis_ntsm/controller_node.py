@@ -42,6 +42,7 @@ from trajectory_msgs.msg import JointTrajectory
 from orthosis_ntsm import ros_node_main
 from orthosis_ntsm import ros_params
 from orthosis_ntsm.ros_diagnostics import DIAGNOSTICS
+from orthosis_ntsm.ros_diagnostics import diagnostics_timer
 from orthosis_ntsm.ros_diagnostics import status_array
 from orthosis_ntsm.ros_drain import create_draining_subscription
 from orthosis_ntsm.ros_drain import drain
@@ -213,9 +214,8 @@ class ControllerNode(Node):
         self.create_service(SetBool, ENABLE_SERVICE, self._on_enable)
         self._ticker = ClockTicker(self, 1.0 / float(values['rate_hz']), self._on_timer)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._diagnostics_timer = self.create_timer(
-            1.0 / float(values['diagnostics_rate_hz']), self._on_diagnostics,
-            clock=self._steady)
+        self._diagnostics_timer = diagnostics_timer(
+            self, values['diagnostics_rate_hz'], self._on_diagnostics, self._steady)
         self._state_wall: float | None = None     # monotonic time of the last valid state
         self._tick_wall = time.monotonic()        # monotonic time of the last tick
         self._check_wall = time.monotonic()       # monotonic time of the last stall check
@@ -308,10 +308,9 @@ class ControllerNode(Node):
                 self._zero_timer = self.create_timer(period, self._on_zero_timer,
                                                      clock=self._steady)
         if values['diagnostics_rate_hz'] != previous['diagnostics_rate_hz']:
-            self.destroy_timer(self._diagnostics_timer)
-            self._diagnostics_timer = self.create_timer(
-                1.0 / float(values['diagnostics_rate_hz']), self._on_diagnostics,
-                clock=self._steady)
+            self._diagnostics_timer = diagnostics_timer(
+                self, values['diagnostics_rate_hz'], self._on_diagnostics, self._steady,
+                replaces=self._diagnostics_timer)
         self.get_logger().info('parameters applied: ' + ', '.join(
             f'{name}={values[name]!r}' for name in sorted(changed)))
 

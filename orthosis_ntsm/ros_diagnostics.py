@@ -4,12 +4,14 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from typing import Callable, Iterable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
+from rclpy.clock import Clock
 from rclpy.node import Node
+from rclpy.timer import Timer
 
 DIAGNOSTICS = '/diagnostics'
 """The ROS-wide diagnostics topic (absolute, as diagnostic_aggregator expects)."""
@@ -17,6 +19,14 @@ DIAGNOSTICS = '/diagnostics'
 OK = 0
 WARN = 1
 ERROR = 2
+
+
+def diagnostics_timer(node: Node, rate_hz: float, callback: Callable[[], None],
+                      clock: Clock, replaces: Timer | None = None) -> Timer:
+    """Return a timer calling ``callback`` at ``rate_hz`` on ``clock``; destroy ``replaces``."""
+    if replaces is not None:
+        node.destroy_timer(replaces)
+    return node.create_timer(1.0 / float(rate_hz), callback, clock=clock)
 
 
 def status_array(node: Node, part: str, level: int, message: str, hardware_id: str,

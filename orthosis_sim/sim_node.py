@@ -47,6 +47,7 @@ from std_srvs.srv import Trigger
 from orthosis_ntsm import ros_node_main
 from orthosis_ntsm import ros_params
 from orthosis_ntsm.ros_diagnostics import DIAGNOSTICS
+from orthosis_ntsm.ros_diagnostics import diagnostics_timer
 from orthosis_ntsm.ros_diagnostics import OK
 from orthosis_ntsm.ros_diagnostics import status_array
 from orthosis_ntsm.ros_diagnostics import WARN
@@ -154,9 +155,8 @@ class OrthosisSim(Node):
                                  PROGRESS_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
-        self._diagnostics_timer = self.create_timer(
-            1.0 / float(values['diagnostics_rate_hz']), self.publish_diagnostics,
-            clock=self._steady)
+        self._diagnostics_timer = diagnostics_timer(
+            self, values['diagnostics_rate_hz'], self.publish_diagnostics, self._steady)
         self._tick_timer = None
         self._stall_timer = None
         self.get_logger().info(
@@ -183,10 +183,9 @@ class OrthosisSim(Node):
         self._command_timeout = float(values['command_timeout'])
         self._recorder_lead_ns = round(float(values['recorder_lead']) * 1e9)
         if 'diagnostics_rate_hz' in names:
-            self.destroy_timer(self._diagnostics_timer)
-            self._diagnostics_timer = self.create_timer(
-                1.0 / float(values['diagnostics_rate_hz']), self.publish_diagnostics,
-                clock=self._steady)
+            self._diagnostics_timer = diagnostics_timer(
+                self, values['diagnostics_rate_hz'], self.publish_diagnostics, self._steady,
+                replaces=self._diagnostics_timer)
         if 'stall_timeout' in names:
             self._stall_timeout = float(values['stall_timeout'])
             if self._stall_timer is not None:

@@ -176,6 +176,18 @@ def test_lockstep_stall_republishes_without_stepping(rig):
     assert r.sim.stalls >= 2 and len(r.clocks) >= 3 and set(r.clocks) == {T0_NS}
 
 
+def test_diagnostics_rate_change_takes_effect(rig):
+    r = rig(stall_timeout=30.0)
+    reports: list[float] = []
+    r.node.create_subscription(DiagnosticArray, '/diagnostics',
+                               lambda _m: reports.append(time.monotonic()), 50)
+    r.spin_until(lambda: reports)                 # 2 Hz
+    r.sim.set_parameters([Parameter('diagnostics_rate_hz', value=50.0)])
+    start = len(reports)
+    r.spin_until(lambda: len(reports) >= start + 10, timeout=5.0)
+    assert reports[-1] - reports[start] < 1.0     # 10 reports within a second: not 2 Hz
+
+
 def _progress(r: Rig, t_ns: int) -> None:
     r.progress.publish(Clock(clock=Time(nanoseconds=t_ns).to_msg()))
 
