@@ -11,7 +11,7 @@ from typing import Mapping
 from orthosis_ntsm.errors import OrthosisError
 
 FASTDDS_PROFILE = Path(__file__).with_name('fastdds_profile.xml')
-"""Fast DDS participant defaults: faster discovery of nodes that start together."""
+"""Fast DDS defaults: faster discovery of nodes that start together, 10 ms NACK suppression."""
 
 PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 

@@ -256,7 +256,8 @@ class OrthosisSim(Node):
             self.rejected += 1
             return
         if self._held or self._recorder_behind():
-            self.recorder_waits += not self._held
+            if not self._held:
+                self.recorder_waits += 1
             self._held.append(current)
             return
         self._step(current)
@@ -277,7 +278,7 @@ class OrthosisSim(Node):
                 and self.time_ns - self._recorded_ns > self._recorder_lead_ns)
 
     def _on_recorder_progress(self, msg: Clock) -> None:
-        self._recorded_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
+        self._recorded_ns = Time.from_msg(msg.clock).nanoseconds
         self._progress_at = time.monotonic()
         self._release_held()
 
