@@ -3,17 +3,21 @@
 """
 Real-time mode of the full graph at 1 kHz: tick periods, late ticks, state->command latency.
 
-Method. ``orthosis_experiment --mode realtime`` runs the four nodes; this script adds one
-observer node (EventsExecutor) in the same private domain that subscribes to
-``joint_states`` (the simulator's ticks) and ``current_command`` (the controller's
-ticks) and takes ``time.monotonic_ns()`` at each arrival. Periods are the differences
-of arrival times of one topic (they include the transport's jitter, so they bound the
-timers' own jitter from above). A tick is "more than 5 ms late" when it arrives more than
-5 ms after the previous one was due one period later. Latency joint_states ->
-current_command is, for each command, the time since the newest joint_states that
-arrived before it at the observer: both go through the same observer, so its own delay
-largely cancels. The controller and simulator timers are not phase-locked, so this
-latency includes up to one control period of phase offset by construction.
+Method. ``orthosis_experiment --mode realtime`` runs the four nodes (with the runner's tick
+placement, experiment.REALTIME_TICKS) and this script reads the bag it leaves. The
+controller writes, for every tick, ``tick_time`` (its clock when the tick's callback began)
+and ``state_age`` (its clock when current_command went out, minus the stamp of the joint
+state the law used) into controller_state. Periods are the differences of consecutive
+tick times; a tick is "more than 5 ms late" when its period exceeds 6 ms. The latency
+joint_states -> current_command is ``state_age``: from the simulator's sample to the
+command leaving the controller, so it includes the simulator's step and publish, the
+delivery, the wait for the tick and the law. Only ticks while the simulator ran count,
+after 1 s of warm-up. The simulator stamps its states on the grid of its ticks; a stamp
+missing from joint_states is a tick that came more than a period late.
+
+An earlier version timed arrivals at an extra observer node at normal scheduling; on two
+cores that observer waited behind the real-time nodes, and its figures (p99 |error|
+1.0-1.6 ms against 0.14-0.3 ms in the controller, same runs) measured its own delays.
 Targets (issue 3): p99 period error <= 100 us, p99 latency <= 1 ms, no tick > 5 ms late.
 """
 
@@ -24,29 +28,29 @@ from pathlib import Path
 import subprocess
 import sys
 import tempfile
-import time
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe  # noqa: E402
 
+from orthosis_ntsm.bag_reader import read_series  # noqa: E402
+from orthosis_ntsm.experiment import REALTIME_TICKS  # noqa: E402
 from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results'
 PERIOD_NS = 1_000_000
 LATE_NS = 5_000_000
+WARM_UP = 1.0
 
 
-def period_stats(arrivals: list[int], skip: float = 1.0) -> dict:
-    """Return p50/p99/max period [us], p99 |period error| [us] and late ticks."""
-    t = np.asarray(arrivals, dtype=np.int64)
-    t = t[t >= t[0] + int(skip * 1e9)] if len(t) else t
-    d = np.diff(t)
+def period_stats(times_ns: np.ndarray) -> dict:
+    """Return p50/p99/max period [us], p99 |period error| [us] and ticks > 5 ms late."""
+    d = np.diff(times_ns)
     if len(d) == 0:
-        return {'count': 0}
+        return {'count': int(len(times_ns))}
     return {
-        'count': int(len(t)),
+        'count': int(len(times_ns)),
         'period_p50_us': float(np.percentile(d, 50) / 1e3),
         'period_p99_us': float(np.percentile(d, 99) / 1e3),
         'period_max_us': float(d.max() / 1e3),
@@ -55,79 +59,85 @@ def period_stats(arrivals: list[int], skip: float = 1.0) -> dict:
     }
 
 
+def percentiles(values: np.ndarray, qs=(10, 50, 90, 95, 98, 99, 99.9)) -> dict:
+    """Return ``{q: percentile}`` of ``values``."""
+    return {str(q): float(np.percentile(values, q)) for q in qs} if len(values) else {}
+
+
+def analyse(bag: Path, offset_ns: int) -> dict:
+    """Return the figures of one real-time run's bag; the controller ticks at ``offset_ns``."""
+    series = read_series(bag, ['controller_state', 'joint_states'])
+    state, joints = series['controller_state'], series['joint_states']
+    data = state.fields['data']
+    stamps = np.round(joints.stamp * 1e9).astype(np.int64)
+    tick = np.round(data[:, state.labels.index('tick_time')] * 1e9).astype(np.int64)
+    running = (tick >= stamps[0] + int(WARM_UP * 1e9)) & (tick <= stamps[-1])
+    tick = tick[running]
+    age = (data[running, state.labels.index('state_age')] * 1e6
+           if 'state_age' in state.labels else np.zeros(0))
+    age = age[np.isfinite(age)]
+    steps = np.diff(stamps[stamps >= stamps[0] + int(WARM_UP * 1e9)])
+    return {
+        'controller_ticks': period_stats(tick),
+        'tick_lateness_us': percentiles(((tick - offset_ns) % PERIOD_NS) / 1e3),
+        'latency_us': percentiles(age),
+        'latency_p50_us': float(np.percentile(age, 50)) if len(age) else None,
+        'latency_p99_us': float(np.percentile(age, 99)) if len(age) else None,
+        'simulator_states': int(len(steps) + 1),
+        'simulator_late_ticks': int(np.sum(np.round(steps / PERIOD_NS) - 1)),
+    }
+
+
 def main() -> int:
     """Run the bench, print the figures and write bench/results/bench_realtime.json."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=30.0)
     parser.add_argument('--domain-id', type=int, default=97)
     parser.add_argument('--baseline', type=float, default=10.0,
                         help='seconds of the bare 1 kHz loop run first, alone (0 = skip)')
+    parser.add_argument('--param', action='append', default=[],
+                        help='passed on to orthosis_experiment (e.g. controller.tick_spin:=0)')
     args = parser.parse_args()
     floor = bare_loop(args.baseline) if args.baseline > 0 else None
     if floor is not None:
         print(describe(floor), flush=True)
-    os.environ.update(localhost_env(os.environ, args.domain_id))
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64
-
-    rclpy.init()
-    node = rclpy.create_node('bench_realtime_observer')
-    states: list[int] = []
-    commands: list[int] = []
-    latency: list[int] = []
-
-    def on_state(_msg) -> None:
-        states.append(time.monotonic_ns())
-
-    def on_command(_msg) -> None:
-        now = time.monotonic_ns()
-        commands.append(now)
-        if states:
-            latency.append(now - states[-1])
-
-    node.create_subscription(JointState, 'joint_states', on_state, 100)
-    node.create_subscription(Float64, 'current_command', on_command, 100)
-    executor = EventsExecutor()
-    executor.add_node(node)
+    env = localhost_env(os.environ, args.domain_id)
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, '-m', 'orthosis_ntsm.experiment', '--scenario', 'dummy',
                '--mode', 'realtime', '--duration', str(args.duration), '--out',
                str(Path(tmp) / 'run'), '--domain-id', str(args.domain_id)]
-        runner = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  text=True)
-        while runner.poll() is None:
-            executor.spin_once(timeout_sec=0.1)
-        output = runner.stdout.read()
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown()
-    if runner.returncode != 0:
-        print(output, file=sys.stderr)
-        return 1
-    lat = np.asarray(latency[1000:] if len(latency) > 2000 else latency, dtype=float) / 1e3
-    result = {
-        'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
-        'loadavg_1min': os.getloadavg()[0],
-        'simulator_ticks': period_stats(states), 'controller_ticks': period_stats(commands),
-        'latency_p50_us': float(np.percentile(lat, 50)) if len(lat) else None,
-        'latency_p99_us': float(np.percentile(lat, 99)) if len(lat) else None,
-        'latency_percentiles_us': ({str(q): float(np.percentile(lat, q))
-                                    for q in (10, 50, 90, 95, 98, 99, 99.9)}
-                                   if len(lat) else None),
-        'baseline': floor,
-        'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,
-                    'late_over_5ms': 0},
-    }
-    for name in ('simulator_ticks', 'controller_ticks'):
-        s = result[name]
-        print(f'{name}: n={s.get("count")} period p50 {s.get("period_p50_us", 0):.0f} us, '
-              f'p99 {s.get("period_p99_us", 0):.0f} us, max {s.get("period_max_us", 0):.0f} '
-              f'us, p99 |error| {s.get("period_error_p99_us", 0):.0f} us, '
-              f'>5 ms late: {s.get("late_over_5ms")}')
-    print(f'joint_states -> current_command latency: p50 {result["latency_p50_us"]:.0f} us, '
-          f'p99 {result["latency_p99_us"]:.0f} us (load average {result["loadavg_1min"]:.1f})')
+        for param in args.param:
+            cmd += ['--param', param]
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        if done.returncode != 0:
+            print(done.stdout + done.stderr, file=sys.stderr)
+            return 1
+        offset = REALTIME_TICKS['controller']['tick_offset']
+        for param in args.param:
+            name, _, value = param.partition(':=')
+            if name in ('controller.tick_offset', 'tick_offset'):
+                offset = float(value)
+        figures = analyse(Path(tmp) / 'run' / 'bag', round(offset * 1e9))
+    result = {'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
+              'loadavg_1min': os.getloadavg()[0], 'params': args.param, **figures,
+              'baseline': floor,
+              'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,
+                          'late_over_5ms': 0}}
+    s = result['controller_ticks']
+    print(f'controller ticks: n={s.get("count")} period p50 {s.get("period_p50_us", 0):.0f} us, '
+          f'p99 {s.get("period_p99_us", 0):.0f} us, max {s.get("period_max_us", 0):.0f} us, '
+          f'p99 |error| {s.get("period_error_p99_us", 0):.0f} us, '
+          f'>5 ms late: {s.get("late_over_5ms")}')
+    lateness = result['tick_lateness_us']
+    print('tick after its grid time [us]: '
+          + ', '.join(f'p{q} {lateness[q]:.0f}' for q in ('50', '90', '99', '99.9')))
+    if result['latency_us']:
+        print(f'joint_states -> current_command latency: p50 {result["latency_p50_us"]:.0f} '
+              f'us, p99 {result["latency_p99_us"]:.0f} us, p99.9 '
+              f'{result["latency_us"]["99.9"]:.0f} us (load average '
+              f'{result["loadavg_1min"]:.1f})')
+    print(f'simulator: {result["simulator_states"]} states, '
+          f'{result["simulator_late_ticks"]} ticks more than a period late')
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / 'bench_realtime.json').write_text(json.dumps(result, indent=2) + '\n')
     return 0

@@ -69,3 +69,7 @@
     diagnostics_rate_hz: 5.0
     # FAULT and 0 A on the steady clock when neither a valid joint state nor a tick came for this long (wall time; a dead simulator stops sim time) [s]; (0, 10] s
     stall_timeout: 0.03
+    # wall clock only: the ticks fall at whole multiples of the period plus this (their phase against other nodes); < the period [s]; [0, 1] s
+    tick_offset: 0.0
+    # wall clock only: the timer fires this early and the tick busy-waits to its time, taking inputs meanwhile (a steadier period for up to this much CPU time per tick); < the period [s]; [0, 0.01] s
+    tick_spin: 0.0

@@ -12,3 +12,5 @@
     recorder_lead: 0.0      # [s] lockstep: hold commands while the recorder lags more; 0 = off
     joint_name: knee
     diagnostics_rate_hz: 2.0  # [Hz] /diagnostics (steady clock), plus one at start and end
+    tick_offset: 0.0        # [s] realtime: ticks (and stamps) at whole periods + this
+    tick_spin: 0.0          # [s] realtime: wake this early and busy-wait to each tick

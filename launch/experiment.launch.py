@@ -22,6 +22,7 @@ from orthosis_ntsm.experiment import CONTROLLER_STALL_TIMEOUT
 from orthosis_ntsm.experiment import CONTROLLER_STATE_TIMEOUT
 from orthosis_ntsm.experiment import DEFAULT_RT_PRIORITY
 from orthosis_ntsm.experiment import RECORDER_LEAD
+from orthosis_ntsm.experiment import REALTIME_TICKS
 from orthosis_ntsm.experiment import REFERENCE_RATE_HZ
 from orthosis_ntsm.experiment import RT_NODES
 from orthosis_ntsm.experiment import TIME_ORIGIN
@@ -41,10 +42,11 @@ def _nodes(context, *args, **kwargs):
     common = {'use_sim_time': lockstep}
     sim = {'mode': mode, 'scenario': arg('scenario'), 'autostart': True,
            'time_origin': TIME_ORIGIN, 'duration': float(arg('duration')),
-           **({'recorder_lead': RECORDER_LEAD} if lockstep else {})}
+           **({'recorder_lead': RECORDER_LEAD} if lockstep else REALTIME_TICKS['sim'])}
     controller = {**common, 'autostart': True, 'law': arg('law'),
                   **({'stall_timeout': CONTROLLER_STALL_TIMEOUT} if lockstep
-                     else {'state_timeout': CONTROLLER_STATE_TIMEOUT})}
+                     else {'state_timeout': CONTROLLER_STATE_TIMEOUT,
+                           **REALTIME_TICKS['controller']})}
     trajectory = {**common, 'rate_hz': REFERENCE_RATE_HZ,
                   'time_origin': TIME_ORIGIN if lockstep else -1.0}
     recorder = {**common, 'output': arg('bag')}

@@ -47,7 +47,9 @@ from orthosis_ntsm.ros_diagnostics import status_array
 from orthosis_ntsm.ros_drain import create_draining_subscription
 from orthosis_ntsm.ros_drain import drain
 from orthosis_ntsm.ros_qos import DATA_QOS
+from orthosis_ntsm.ros_ticker import check_tick_timing
 from orthosis_ntsm.ros_ticker import ClockTicker
+from orthosis_ntsm.ros_ticker import TICK_PARAMS
 from orthosis_ntsm.controllers import Controller
 from orthosis_ntsm.controllers import gain_names
 from orthosis_ntsm.errors import ParameterError
@@ -84,7 +86,7 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
               'FAULT and 0 A on the steady clock when neither a valid joint state nor a tick '
               'came for this long (wall time; a dead simulator stops sim time)',
               low=0.0, high=10.0, low_open=True),
-)
+) + TICK_PARAMS
 """
 Settings of the node itself, beside the core's tables.
 
@@ -111,13 +113,15 @@ START_ONLY = ('autostart',)
 
 STATE_FIELDS: tuple[str, ...] = (
     'e', 'e_dot', 's', 'p', 'u_raw', 'u', 'saturated', 'state', 'theta', 'theta_dot',
-    'theta_d', 'theta_d_dot', 'theta_d_ddot', 'u_law', 'tick_time')
+    'theta_d', 'theta_d_dot', 'theta_d_ddot', 'u_law', 'tick_time', 'state_age')
 """
 Labels of controller_state, in order: e [rad], e_dot [rad/s], s [rad], p [rad/s^2],
 u_raw [A] (law before the current limit), u [A] (sent), saturated (0/1), state (code of
 STATE_CODES), theta [rad] (filtered), theta_dot [rad/s] (used by the law), theta_d [rad],
 theta_d_dot [rad/s], theta_d_ddot [rad/s^2], u_law [A] (law after the limit, before the
-safety gate), tick_time [s] (node clock)."""
+safety gate), tick_time [s] (node clock), state_age [s] (node clock when current_command
+went out minus the stamp of the joint state the law used: the joint_states ->
+current_command latency; NaN without a state)."""
 
 STATE_CODES: dict[SafetyState, float] = {
     SafetyState.DISABLED: 0.0, SafetyState.ENABLED: 1.0,
@@ -212,7 +216,9 @@ class ControllerNode(Node):
             self, JointTrajectory, REFERENCE, self._on_reference, INPUT_QOS)
         create_draining_subscription(self, Bool, ESTOP, self._on_estop, INPUT_QOS)
         self.create_service(SetBool, ENABLE_SERVICE, self._on_enable)
-        self._ticker = ClockTicker(self, 1.0 / float(values['rate_hz']), self._on_timer)
+        self._ticker = ClockTicker(self, 1.0 / float(values['rate_hz']), self._on_timer,
+                                   float(values['tick_offset']), float(values['tick_spin']),
+                                   poll=self._take_inputs)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diagnostics_timer = diagnostics_timer(
             self, values['diagnostics_rate_hz'], self._on_diagnostics, self._steady)
@@ -264,6 +270,8 @@ class ControllerNode(Node):
         """Raise naming the fault unless ``values`` is a consistent parameter set."""
         make_controller(values)
         check_safety_params(values)
+        check_tick_timing(1.0 / float(values['rate_hz']), float(values['tick_offset']),
+                          float(values['tick_spin']))
         if not str(values['joint_name']):
             raise ParameterError("parameter 'joint_name' must not be empty")
         if startup:
@@ -299,10 +307,11 @@ class ControllerNode(Node):
             self._supervisor.joint = str(values['joint_name'])
             self._states.clear()
             self._state_seen_ns = None
+        period = 1.0 / float(values['rate_hz'])
+        self._ticker.set_timing(period, float(values['tick_offset']),
+                                float(values['tick_spin']))
         if values['rate_hz'] != previous['rate_hz']:
-            period = 1.0 / float(values['rate_hz'])
             self._supervisor.stats = TickStats(period)
-            self._ticker.set_period(period)
             if self._zero_timer is not None:
                 self.destroy_timer(self._zero_timer)
                 self._zero_timer = self.create_timer(period, self._on_zero_timer,
@@ -413,14 +422,13 @@ class ControllerNode(Node):
     # -- ticks -------------------------------------------------------------------------
 
     def _on_timer(self) -> None:
+        t_ns = self.get_clock().now().nanoseconds
         if self._changed:
             self._apply_changes()
         # Inputs already delivered but not yet dispatched go first: after this process was
         # itself busy (a long callback, the scheduler) the newest joint state is judged,
         # not the one from before the pause, which would look stale.
-        drain(self._state_sub, self._on_joint_state)
-        drain(self._reference_sub, self._on_reference)
-        t_ns = self.get_clock().now().nanoseconds
+        self._take_inputs()
         if self._lockstep and (t_ns == self._pending_ns or self._repeated(t_ns)):
             # The ticker ignores a /clock value published again, but fires on any jump
             # back; a jump back into ticks already handled (a stale /clock, not a restart
@@ -436,6 +444,11 @@ class ControllerNode(Node):
             self.counters['pending_ticks'] += 1
             return
         self._complete(t_ns)
+
+    def _take_inputs(self) -> None:
+        """Handle the joint states and references delivered but not yet dispatched."""
+        drain(self._state_sub, self._on_joint_state)
+        drain(self._reference_sub, self._on_reference)
 
     def _repeated(self, t_ns: int) -> bool:
         """Return True when ``t_ns`` is a tick already handled (not a restarted sim time)."""
@@ -486,13 +499,16 @@ class ControllerNode(Node):
         self.last_output = output
         self.counters['ticks'] += 1
         self._command_pub.publish(Float64(data=u))
+        state_age = (self.get_clock().now().nanoseconds / 1e9 - sample.stamp
+                     if output is not None else math.nan)
         self._state_pub.publish(self._state_message(output, u, u_law, state, theta_d,
-                                                    theta_d_dot, theta_d_ddot, now))
+                                                    theta_d_dot, theta_d_ddot, now, state_age))
         self._log_events()
 
     def _state_message(self, out: LawOutput | None, u: float, u_law: float,
                        state: SafetyState, theta_d: float, theta_d_dot: float,
-                       theta_d_ddot: float, now: float) -> Float64MultiArray:
+                       theta_d_ddot: float, now: float, state_age: float,
+                       ) -> Float64MultiArray:
         nan = math.nan
         if out is None:
             e = e_dot = s = p = u_raw = theta = theta_dot = nan
@@ -503,7 +519,7 @@ class ControllerNode(Node):
             theta, theta_dot = theta_d - e, theta_d_dot - e_dot
         msg = Float64MultiArray(layout=self._layout)
         msg.data = [e, e_dot, s, p, u_raw, u, saturated, STATE_CODES[state], theta, theta_dot,
-                    theta_d, theta_d_dot, theta_d_ddot, u_law, now]
+                    theta_d, theta_d_dot, theta_d_ddot, u_law, now, state_age]
         return msg
 
     # -- steady-clock stall watchdog ---------------------------------------------------

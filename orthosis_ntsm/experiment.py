@@ -102,10 +102,9 @@ DEFAULT_RT_PRIORITY = 50
 SCHED_FIFO priority of the control loop's nodes (ros2_control's default for its loop).
 
 Real time, the simulator and the controller: measured on the 2-core machine, 30 s at
-1 kHz, with normal scheduling 10-22 ticks came more than 5 ms late and the state -> command
-latency was p50 0.3-0.6 ms, p99 2.6 ms; with priority 50, 1-10 ticks and p99 1.0-2.3 ms
-(p50 34-79 us or 0.7-0.9 ms, depending on whether the two timers settled with the
-controller's just after or just before the simulator's).
+1 kHz, before REALTIME_TICKS (free-running timers, timed at an observer node), with normal
+scheduling 10-22 ticks came more than 5 ms late and the state -> command latency was p50
+0.3-0.6 ms, p99 2.6 ms; with priority 50, 1-10 ticks and p99 1.0-2.3 ms.
 
 Lock-step, the simulator, the controller and the trajectory: a period is a chain of
 wake-ups (command -> simulator -> joint_states and /clock -> controller -> command), and
@@ -116,6 +115,31 @@ messages in 3 of 4 runs (the writers' keep-last history moved on). Measured with
 bench_lockstep.py (20 s of dummy, bags complete): priority 50 2.12-2.65x real time in 11
 of 17 runs and 1.64-1.99x in the others, normal scheduling 1.50-1.76x in 3 runs
 interleaved with 3 of those.
+"""
+
+REALTIME_TICKS: dict[str, dict[str, float]] = {
+    'sim': {'tick_offset': 0.0, 'tick_spin': 3e-4},
+    'controller': {'tick_offset': 6e-4, 'tick_spin': 3e-4},
+}
+"""
+Real time: where the simulator's and the controller's 1 kHz ticks fall (ros_ticker).
+
+The simulator ticks on whole milliseconds of the wall clock and the controller 0.6 ms
+later, after the state of the same millisecond has arrived in nearly every period (the
+controller handled it p50 0.27 ms, p98 0.55 ms after its stamp; a later one waits a
+period). Both wake 0.3 ms early and busy-wait to the tick, taking their inputs meanwhile.
+Measured with bench_realtime.py, interleaved runs of 20 s on the 2-core VM:
+
+- grid, no spin: tick p50 0.14-0.18 ms after its grid time, p99 0.37-0.42 ms; period
+  p99 |error| 0.42-0.44 ms; joint_states -> current_command latency p50 0.87-0.92 ms,
+  p99 1.38-1.41 ms;
+- grid and 0.3 ms spin: tick p50 3 us after its grid time, p99 0.10-0.18 ms; period
+  p99 |error| 0.25-0.39 ms; latency p50 0.71-0.73 ms, p99 1.02-1.27 ms;
+- the timers before (free phase, a plain rclpy timer): period p99 |error| 0.30-0.44 ms.
+
+The busy-wait costs CPU: the graph took 1.4 cores instead of 1.0. What is left of the
+period error is ticks the platform held back: a bare loop sharing the machine with the
+graph at the same priority was more than 0.1 ms late in 0.8 % of its periods.
 """
 
 RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}
@@ -202,10 +226,13 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
         'recorder': {**common, RECORDER_OUTPUT: str(args.out / 'bag')},
         'sim': {'mode': args.mode, 'scenario': str(scenario.source or args.scenario),
                 'time_origin': repr(TIME_ORIGIN), 'duration': repr(duration),
-                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else {})},
+                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else
+                   {name: repr(value) for name, value in REALTIME_TICKS['sim'].items()})},
         'controller': {**common, 'autostart': 'true', 'law': args.controller,
                        **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
-                          else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT)}),
+                          else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT),
+                                **{name: repr(value) for name, value
+                                   in REALTIME_TICKS['controller'].items()}}),
                        'current_limit': repr(float(scenario.current_limit)),
                        'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz))},
         'trajectory': {**common,

@@ -15,10 +15,19 @@ fires at once.
 The callback runs inside rcl's jump-callback loop, so it must not create or destroy
 anything on the node's ROS clock (timers or jump callbacks); :meth:`ClockTicker.set_period`
 only changes a number.
+
+On the wall clock the ticks fall on a fixed grid, whole multiples of the period plus
+``offset``, so nodes on one machine tick at known phases to each other (as cyclic
+fieldbus devices do on a distributed clock). With ``spin`` > 0 the tick wakes that much
+early and busy-waits to its grid time, paying ``spin`` x rate of one core for a steadier
+period; meanwhile it takes the node's inputs (``poll``), so the tick finds them handled.
+The EventsExecutor's timer chain (a timer thread, then two events on the main thread)
+wakes about 150 us late at p50 on the 2-core VM, so the busy-wait is shorter than ``spin``.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 from rclpy.clock import JumpThreshold
@@ -26,16 +35,65 @@ from rclpy.clock import TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
 
+from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.params import ParamSpec
+
+
+def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
+    """Return the latest grid time k x period + offset [ns] at or before ``t_ns``."""
+    return t_ns - (t_ns - offset_ns) % period_ns
+
+
+def grid_after(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
+    """Return the earliest grid time k x period + offset [ns] after ``t_ns``."""
+    return grid_at_or_before(t_ns, period_ns, offset_ns) + period_ns
+
+
+TICK_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('tick_offset', 0.0, 's',
+              'wall clock only: the ticks fall at whole multiples of the period plus this '
+              '(their phase against other nodes); < the period', low=0.0, high=1.0),
+    ParamSpec('tick_spin', 0.0, 's',
+              'wall clock only: the timer fires this early and the tick busy-waits to its '
+              'time, taking inputs meanwhile (a steadier period for up to this much CPU '
+              'time per tick); < the period',
+              low=0.0, high=0.01),
+)
+"""Where a node's wall-clock ticks fall (module docstring); sim time ignores them."""
+
+
+def check_tick_timing(period: float, offset: float, spin: float) -> None:
+    """Raise ParameterError unless ``offset`` and ``spin`` [s] lie in [0, ``period``)."""
+    for name, value in (('tick_offset', offset), ('tick_spin', spin)):
+        if not 0.0 <= value < period:
+            raise ParameterError(
+                f'parameter {name!r} = {value!r} s must lie in [0, {period:g}) s, '
+                'the tick period')
+
+
+POLL_GUARD_NS = 100_000
+"""A busy-waiting tick stops taking inputs this long before its time [ns] (one input's work)."""
+
 
 class ClockTicker:
     """Call ``callback()`` every ``period`` seconds of ``node``'s clock."""
 
-    def __init__(self, node: Node, period: float, callback: Callable[[], None]) -> None:
-        """Start ticking, on /clock while ``use_sim_time`` is set, else on an rclpy timer."""
+    def __init__(self, node: Node, period: float, callback: Callable[[], None],
+                 offset: float = 0.0, spin: float = 0.0,
+                 poll: Callable[[], None] | None = None) -> None:
+        """
+        Start ticking, on /clock while ``use_sim_time`` is set, else on an rclpy timer.
+
+        ``offset`` and ``spin`` [s] place the wall-clock ticks (module docstring); ``poll``
+        takes the node's inputs while a tick busy-waits, so the tick finds them handled.
+        """
+        check_tick_timing(period, offset, spin)
         self._node = node
         self._callback = callback
+        self._poll = poll
         self._period = period
         self._period_ns = round(period * 1e9)
+        self._offset_ns, self._spin_ns = round(offset * 1e9), round(spin * 1e9)
         self._next_ns: int | None = None
         self._timer = None
         self._jump = None
@@ -49,15 +107,67 @@ class ClockTicker:
         """Return the period [s]."""
         return self._period
 
+    def grid_at_or_before(self, t_ns: int) -> int:
+        """Return the latest wall-clock tick time [ns] at or before ``t_ns``."""
+        return grid_at_or_before(t_ns, self._period_ns, self._offset_ns)
+
     def set_period(self, period: float) -> None:
         """Use ``period`` [s] from the next tick on."""
-        if period == self._period:
+        self.set_timing(period, self._offset_ns / 1e9, self._spin_ns / 1e9)
+
+    def set_timing(self, period: float, offset: float, spin: float) -> None:
+        """Use ``period``, ``offset`` and ``spin`` [s] from the next tick on."""
+        check_tick_timing(period, offset, spin)
+        timing = (round(period * 1e9), round(offset * 1e9), round(spin * 1e9))
+        if timing == (self._period_ns, self._offset_ns, self._spin_ns):
             return
-        self._period, self._period_ns = period, round(period * 1e9)
+        self._period = period
+        self._period_ns, self._offset_ns, self._spin_ns = timing
         self._next_ns = None
         if self._timer is not None:
+            self._stop_wall()
+            self._timer = self._wall_timer()
+
+    # -- wall clock ----------------------------------------------------------------------
+
+    def _stop_wall(self) -> None:
+        if self._timer is not None:
             self._node.destroy_timer(self._timer)
-            self._timer = self._node.create_timer(period, self._callback)
+            self._timer = None
+
+    def _wall_timer(self):
+        """
+        Create the rclpy timer so that it fires ``spin`` before each grid time.
+
+        An rcl timer's periods count from its creation, so this waits (busy, at most one
+        period) for the wake time before the next grid time and creates it then. The
+        node's clock off sim time is the system clock, which ``time.time_ns`` reads.
+        """
+        wake = grid_after(time.time_ns() + self._spin_ns, self._period_ns,
+                          self._offset_ns) - self._spin_ns
+        while time.time_ns() < wake:
+            pass
+        return self._node.create_timer(self._period, self._on_wall_timer)
+
+    def _on_wall_timer(self) -> None:
+        if self._spin_ns:
+            # The grid time this wake-up is for: the first after (now + spin - period),
+            # so a late wake-up runs at once, and the wait is never longer than 2 x spin.
+            now = time.time_ns()
+            due = grid_after(now + self._spin_ns - self._period_ns, self._period_ns,
+                             self._offset_ns)
+            self._spin_until(min(due, now + 2 * self._spin_ns))
+        self._callback()
+
+    def _spin_until(self, t_ns: int) -> None:
+        """Busy-wait until ``t_ns``, taking inputs with ``poll`` until POLL_GUARD_NS before."""
+        now = time.time_ns()
+        if self._poll is not None:
+            while now < t_ns - POLL_GUARD_NS:
+                self._poll()
+                now = time.time_ns()
+        while now < t_ns:
+            now = time.time_ns()
 
     def set_sim_time(self, sim_time: bool) -> None:
         """Tick on /clock jumps (``True``) or on an rclpy timer (``False``)."""
@@ -72,13 +182,11 @@ class ClockTicker:
             self._jump = self._node.get_clock().create_jump_callback(
                 threshold, post_callback=self._on_jump)
         else:
-            self._timer = self._node.create_timer(self._period, self._callback)
+            self._timer = self._wall_timer()
 
     def cancel(self) -> None:
         """Stop ticking."""
-        if self._timer is not None:
-            self._node.destroy_timer(self._timer)
-            self._timer = None
+        self._stop_wall()
         if self._jump is not None:
             self._jump.unregister()
             self._jump = None

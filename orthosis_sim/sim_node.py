@@ -52,6 +52,10 @@ from orthosis_ntsm.ros_diagnostics import OK
 from orthosis_ntsm.ros_diagnostics import status_array
 from orthosis_ntsm.ros_diagnostics import WARN
 from orthosis_ntsm.ros_drain import create_draining_subscription
+from orthosis_ntsm.ros_drain import drain
+from orthosis_ntsm.ros_ticker import check_tick_timing
+from orthosis_ntsm.ros_ticker import ClockTicker
+from orthosis_ntsm.ros_ticker import TICK_PARAMS
 from orthosis_ntsm.ros_qos import DATA_QOS
 from orthosis_ntsm.ros_qos import PROGRESS_QOS
 from orthosis_ntsm.params import ParamSpec
@@ -94,10 +98,16 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics_rate_hz', 2.0, 'Hz',
               'rate of /diagnostics (steady clock); one also goes out at start and at the end',
               low=0.1, high=100.0),
-)
-"""Every parameter of the simulator node (config/sim.yaml holds the same defaults)."""
+) + TICK_PARAMS
+"""
+Every parameter of the simulator node (config/sim.yaml holds the same defaults).
 
-START_ONLY = ('mode', 'scenario', 'time_origin', 'joint_name')
+In real time its ticks, and so its joint_states stamps, fall on the wall-clock grid of
+``tick_offset`` (:mod:`orthosis_ntsm.ros_ticker`); a controller with a larger
+``tick_offset`` then ticks at a fixed time after each state.
+"""
+
+START_ONLY = ('mode', 'scenario', 'time_origin', 'joint_name', 'tick_offset', 'tick_spin')
 """Parameters read once at construction; a later change is refused with the reason."""
 
 CLOCK_QOS = DATA_QOS
@@ -120,6 +130,8 @@ class OrthosisSim(Node):
         self.joint_name = str(values['joint_name'])
         self.core = SimCore.from_scenario(str(values['scenario']))
         self.period_ns = round(self.core.period * 1e9)
+        self._tick_timing = (float(values['tick_offset']), float(values['tick_spin']))
+        check_tick_timing(self.core.period, *self._tick_timing)
         self._duration = float(values['duration'])
         self._command_timeout = float(values['command_timeout'])
         self._stall_timeout = float(values['stall_timeout'])
@@ -150,7 +162,8 @@ class OrthosisSim(Node):
         self._clock_pub = (self.create_publisher(Clock, CLOCK, CLOCK_QOS)
                            if self.mode == 'lockstep' else None)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
-        create_draining_subscription(self, Float64, CURRENT_COMMAND, self._on_command, DATA_QOS)
+        self._command_sub = create_draining_subscription(self, Float64, CURRENT_COMMAND,
+                                                         self._on_command, DATA_QOS)
         self.create_subscription(Clock, RECORDER_PROGRESS, self._on_recorder_progress,
                                  PROGRESS_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
@@ -226,8 +239,11 @@ class OrthosisSim(Node):
             return
         self.started = True
         if self.mode == 'realtime':
-            self._origin_ns = self.get_clock().now().nanoseconds
-            self._tick_timer = self.create_timer(self.core.period, self._on_tick)
+            self._tick_timer = ClockTicker(
+                self, self.core.period, self._on_tick, *self._tick_timing,
+                poll=lambda: drain(self._command_sub, self._on_command))
+            self._origin_ns = self._tick_timer.grid_at_or_before(
+                self.get_clock().now().nanoseconds)
         else:
             self._last_command = time.monotonic()
             self._stall_timer = self.create_timer(self._stall_timeout, self._check_stall)
@@ -347,7 +363,7 @@ class OrthosisSim(Node):
     def _finish(self) -> None:
         self.finished = True
         if self._tick_timer is not None:
-            self.destroy_timer(self._tick_timer)
+            self._tick_timer.cancel()
             self._tick_timer = None
         self.get_logger().info(
             f'duration {self._duration:g} s reached at t = {self.time_ns / 1e9:.9f} s '

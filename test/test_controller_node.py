@@ -193,6 +193,19 @@ def test_out_of_range_rejected_through_the_service_with_reason(make_harness):
     assert harness.controller.get_parameter('law').value == 'ntsm'
 
 
+def test_tick_timing_outside_the_period_rejected_with_reason(make_harness):
+    # The wall-clock tick offset and spin must lie inside one control period (1 ms here).
+    node = make_harness().controller
+    for name in ('tick_offset', 'tick_spin'):
+        result = node.set_parameters([Parameter(name, value=1.5e-3)])[0]
+        assert not result.successful and name in result.reason and 'period' in result.reason
+        assert node.get_parameter(name).value == 0.0
+    assert node.set_parameters([Parameter('tick_offset', value=6e-4)])[0].successful
+    result = node.set_parameters([Parameter('rate_hz', value=2000.0)])[0]
+    assert not result.successful and 'tick_offset' in result.reason   # 0.6 ms >= 0.5 ms
+    assert node.get_parameter('rate_hz').value == 1000.0
+
+
 def test_autostart_cannot_change_at_run_time(make_harness):
     node = make_harness().controller
     result = node.set_parameters([Parameter('autostart', value=True)])[0]
@@ -230,6 +243,7 @@ def test_controller_state_layout_is_labelled(make_harness):
     assert field(msg, 'u') == harness.commands[-1]
     assert field(msg, 'state') == 1.0
     assert field(msg, 'tick_time') == T0 / 1e9
+    assert field(msg, 'state_age') == 0.0      # lock-step: the state of the tick's instant
 
 
 def test_joint_selected_by_name(make_harness):

@@ -1,15 +1,28 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""ClockTicker: one tick per period of sim time, driven by clock jumps, no executor needed."""
+"""
+ClockTicker on sim time and on the wall clock.
+
+On sim time: one tick per period, driven by clock jumps, no executor needed. On the wall
+clock: ticks on the grid of whole periods plus an offset.
+"""
 
 from __future__ import annotations
 
+import time
+
+import numpy as np
 import pytest
 import rclpy
+from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 
+from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.ros_ticker import check_tick_timing
 from orthosis_ntsm.ros_ticker import ClockTicker
+from orthosis_ntsm.ros_ticker import grid_after
+from orthosis_ntsm.ros_ticker import grid_at_or_before
 
 pytestmark = pytest.mark.ros
 
@@ -93,3 +106,81 @@ def test_if_use_sim_time_is_cleared_then_expect_an_rclpy_timer_and_no_jump_ticks
     assert sim.ticks == []
     sim.ticker.cancel()
     assert not list(sim.node.timers)
+
+
+def test_grid_times_are_whole_periods_plus_the_offset():
+    assert grid_at_or_before(1000 * MS + 700_000, MS, 600_000) == 1000 * MS + 600_000
+    assert grid_at_or_before(1000 * MS + 600_000, MS, 600_000) == 1000 * MS + 600_000
+    assert grid_at_or_before(1000 * MS + 500_000, MS, 600_000) == 999 * MS + 600_000
+    assert grid_after(1000 * MS + 600_000, MS, 600_000) == 1001 * MS + 600_000
+    assert grid_after(1000 * MS, MS) == 1001 * MS
+
+
+def test_tick_timing_outside_the_period_is_refused_naming_the_parameter():
+    check_tick_timing(1e-3, 0.0, 0.0)
+    check_tick_timing(1e-3, 9.99e-4, 3e-4)
+    for offset, spin, name in ((1e-3, 0.0, 'tick_offset'), (-1e-6, 0.0, 'tick_offset'),
+                               (0.0, 1e-3, 'tick_spin'), (0.0, -1e-6, 'tick_spin')):
+        with pytest.raises(ParameterError, match=name):
+            check_tick_timing(1e-3, offset, spin)
+
+
+class WallTicks:
+    """A node on the wall clock whose ticks the test times (``time.time_ns`` at the tick)."""
+
+    def __init__(self, context: rclpy.Context, offset: float, spin: float) -> None:
+        self.node = rclpy.create_node('wall_ticker_test', context=context)
+        self.ticks: list[int] = []
+        self.polls = 0
+        self.ticker = ClockTicker(self.node, 1e-3, self._on_tick, offset, spin,
+                                  poll=self._on_poll)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def _on_tick(self) -> None:
+        self.ticks.append(time.time_ns())
+
+    def _on_poll(self) -> None:
+        self.polls += 1
+
+    def run(self, count: int) -> np.ndarray:
+        """Spin until ``count`` more ticks; return their times after the grid [us]."""
+        start = len(self.ticks)
+        deadline = time.monotonic() + 10.0
+        while len(self.ticks) < start + count:
+            assert time.monotonic() < deadline, 'timed out waiting for wall-clock ticks'
+            self.executor.spin_once(timeout_sec=0.05)
+        ticks = self.ticks[start:start + count]
+        return np.array([t - self.ticker.grid_at_or_before(t) for t in ticks]) / 1e3
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def test_wall_ticks_fall_after_their_grid_time(rclpy_context):
+    # A plain rclpy timer (spin 0) created on the grid fires after each grid time, by the
+    # wake-up's latency: the median lands in the first half of the period after it.
+    wall = WallTicks(rclpy_context, offset=4e-4, spin=0.0)
+    try:
+        late = wall.run(200)
+        assert np.median(late) < 500.0, np.percentile(late, (10, 50, 90))
+        assert wall.polls == 0
+    finally:
+        wall.close()
+
+
+def test_wall_ticks_with_spin_busy_wait_to_the_grid_time_and_poll_meanwhile(rclpy_context):
+    wall = WallTicks(rclpy_context, offset=4e-4, spin=4e-4)
+    try:
+        late = wall.run(200)
+        # With 0.4 ms of spin the tick runs at its grid time: the median is a few us late
+        # (the busy-wait's resolution), not the wake-up latency of a plain timer.
+        assert np.median(late) < 50.0, np.percentile(late, (10, 50, 90))
+        assert wall.polls > 0
+        wall.ticker.set_timing(1e-3, 0.0, 4e-4)          # a new phase at run time
+        wall.run(5)
+        late = wall.run(200)
+        assert np.median(late) < 50.0
+    finally:
+        wall.close()

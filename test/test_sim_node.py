@@ -20,6 +20,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
+from orthosis_ntsm.errors import ParameterError  # noqa: E402
 from orthosis_ntsm.errors import ScenarioError  # noqa: E402
 from orthosis_ntsm.ros_diagnostics import values_of  # noqa: E402
 from orthosis_sim.scenario import load_scenario  # noqa: E402
@@ -269,6 +270,22 @@ def test_realtime_holds_last_command(rig):
     stamps = [stamp_ns(m) for m in held]
     assert all((b - a) % PERIOD_NS == 0 and b > a for a, b in zip(stamps, stamps[1:]))
     assert not r.clocks  # no /clock in real time
+
+
+def test_realtime_stamps_fall_on_the_tick_grid(rig):
+    # With tick_offset = 0.3 ms every joint_states stamp is a whole number of periods plus
+    # 0.3 ms of the wall clock: other nodes know when the simulator ticks.
+    r = rig(mode='realtime', start=True, tick_offset=3e-4, tick_spin=2e-4)
+    r.spin_until(lambda: len(r.states) >= 20)
+    assert {stamp_ns(m) % PERIOD_NS for m in r.states} == {300_000}
+
+
+def test_realtime_tick_timing_checked_against_the_period(rig):
+    with pytest.raises(ParameterError, match='tick_offset'):
+        rig(mode='realtime', tick_offset=1e-3)
+    r = rig(mode='realtime')
+    result = r.sim.set_parameters([Parameter('tick_spin', value=1e-4)])[0]
+    assert not result.successful and 'start only' in result.reason
 
 
 def test_realtime_watchdog_zeroes_current(rig):
