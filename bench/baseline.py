@@ -36,6 +36,55 @@ print(json.dumps({{'periods': periods, 'fifo': fifo}}))
 '''
 
 
+GRID_LOOP = '''
+import json, os, time
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+except OSError:
+    pass
+P, offset, spin = 1_000_000, {offset_ns}, {spin_ns}
+end = time.time_ns() + {seconds} * 10**9
+due = (time.time_ns() // P + 2) * P + offset
+late = []
+while due < end:
+    wait = due - spin - time.time_ns()
+    if wait > 0:
+        time.sleep(wait / 1e9)
+    while time.time_ns() < due:
+        pass
+    now = time.time_ns()
+    late.append(now - due)
+    while due <= now:
+        due += P
+print(json.dumps(late))
+'''
+
+
+def start_grid_loop(seconds: float, offset: float = 3e-4,
+                    spin: float = 3e-4) -> subprocess.Popen:
+    """
+    Start, in the background, a bare loop ticking as the nodes do (grid + busy-wait).
+
+    It does nothing but tick at SCHED_FIFO 50 on whole milliseconds plus ``offset``, waking
+    ``spin`` early. Run beside the graph, its lateness is what the platform under that
+    load allows any loop; :func:`grid_loop_result` reads it.
+    """
+    code = GRID_LOOP.format(offset_ns=round(offset * 1e9), spin_ns=round(spin * 1e9),
+                            seconds=seconds)
+    return subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, text=True)
+
+
+def grid_loop_result(loop: subprocess.Popen) -> dict:
+    """Wait for a :func:`start_grid_loop` loop; return its lateness figures [us]."""
+    out, _ = loop.communicate()
+    late = sorted(x / 1e3 for x in json.loads(out))
+    if not late:
+        return {'ticks': 0}
+    at = {q: late[int(q / 100 * (len(late) - 1))] for q in (50, 90, 99, 99.9)}
+    return {'ticks': len(late), **{f'late_p{q}_us': v for q, v in at.items()},
+            'over_100us_fraction': sum(x > 100.0 for x in late) / len(late)}
+
+
 def steal_seconds() -> float:
     """Return the CPU time the hypervisor took from this machine since boot [s]."""
     with open('/proc/stat', encoding='ascii') as stat:

@@ -32,7 +32,7 @@ import tempfile
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from baseline import bare_loop, describe  # noqa: E402
+from baseline import bare_loop, describe, grid_loop_result, start_grid_loop  # noqa: E402
 
 from orthosis_ntsm.bag_reader import read_series  # noqa: E402
 from orthosis_ntsm.experiment import REALTIME_TICKS  # noqa: E402
@@ -95,6 +95,9 @@ def main() -> int:
     parser.add_argument('--domain-id', type=int, default=97)
     parser.add_argument('--baseline', type=float, default=10.0,
                         help='seconds of the bare 1 kHz loop run first, alone (0 = skip)')
+    parser.add_argument('--beside', action='store_true',
+                        help='also run a bare loop ticking like the nodes beside the graph, '
+                             'as the platform floor under the same load (it adds that load)')
     parser.add_argument('--param', action='append', default=[],
                         help='passed on to orthosis_experiment (e.g. controller.tick_spin:=0)')
     args = parser.parse_args()
@@ -108,7 +111,9 @@ def main() -> int:
                str(Path(tmp) / 'run'), '--domain-id', str(args.domain_id)]
         for param in args.param:
             cmd += ['--param', param]
+        beside = start_grid_loop(args.duration) if args.beside else None
         done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        beside = grid_loop_result(beside) if beside is not None else None
         if done.returncode != 0:
             print(done.stdout + done.stderr, file=sys.stderr)
             return 1
@@ -120,7 +125,7 @@ def main() -> int:
         figures = analyse(Path(tmp) / 'run' / 'bag', round(offset * 1e9))
     result = {'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
               'loadavg_1min': os.getloadavg()[0], 'params': args.param, **figures,
-              'baseline': floor,
+              'baseline': floor, 'beside': beside,
               'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,
                           'late_over_5ms': 0}}
     s = result['controller_ticks']
@@ -138,6 +143,10 @@ def main() -> int:
               f'{result["loadavg_1min"]:.1f})')
     print(f'simulator: {result["simulator_states"]} states, '
           f'{result["simulator_late_ticks"]} ticks more than a period late')
+    if beside is not None and beside['ticks']:
+        print(f'bare loop beside the graph: late p50 {beside["late_p50_us"]:.0f} us, p99 '
+              f'{beside["late_p99_us"]:.0f} us, p99.9 {beside["late_p99.9_us"]:.0f} us, '
+              f'{100 * beside["over_100us_fraction"]:.2f} % of ticks > 100 us late')
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / 'bench_realtime.json').write_text(json.dumps(result, indent=2) + '\n')
     return 0
