@@ -4,12 +4,13 @@
 Launch the simulator, controller, trajectory and recorder nodes (for ros2 launch).
 
 ``ros2 launch orthosis_ntsm experiment.launch.py scenario:=dummy mode:=lockstep``.
-The nodes get the settings ``orthosis_experiment`` gives them (the 100 Hz reference, the
-controller's watchdog timeouts, recorder pacing and SCHED_FIFO for the loop), taken from
-:mod:`orthosis_ntsm.experiment`. Unlike the runner this does not wait for the graph before
-starting: the simulator is given ``autostart:=true`` and, in lock-step, republishes its
-state after ``stall_timeout`` until the controller answers. Stop it with Ctrl-C; the
-recorder closes its bag on SIGINT.
+The nodes get exactly the arguments and environment ``orthosis_experiment`` gives them
+(:func:`orthosis_ntsm.experiment.node_specs`: the scenario's settings, the 100 Hz
+reference, the watchdog timeouts, recorder pacing, tick placement and SCHED_FIFO for the
+loop). Unlike the runner this does not wait for the graph before starting: the simulator
+is given ``autostart:=true`` and, in lock-step, republishes its state after
+``stall_timeout`` until the controller answers. Stop it with Ctrl-C; the recorder closes
+its bag on SIGINT.
 """
 
 from launch import LaunchDescription
@@ -18,15 +19,8 @@ from launch.actions import OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from orthosis_ntsm.experiment import CONTROLLER_STALL_TIMEOUT
-from orthosis_ntsm.experiment import CONTROLLER_STATE_TIMEOUT
-from orthosis_ntsm.experiment import DEFAULT_RT_PRIORITY
-from orthosis_ntsm.experiment import RECORDER_LEAD
-from orthosis_ntsm.experiment import REALTIME_TICKS
-from orthosis_ntsm.experiment import REFERENCE_RATE_HZ
-from orthosis_ntsm.experiment import RT_NODES
-from orthosis_ntsm.experiment import TIME_ORIGIN
-from orthosis_ntsm.ros_env import RT_PRIORITY_VARIABLE
+from orthosis_ntsm.experiment import build_parser
+from orthosis_ntsm.experiment import node_specs
 
 PACKAGE = 'orthosis_ntsm'
 
@@ -36,29 +30,21 @@ def _nodes(context, *args, **kwargs):
     def arg(name: str) -> str:
         return LaunchConfiguration(name).perform(context)
 
-    mode = arg('mode')
-    lockstep = mode == 'lockstep'
-    namespace = arg('namespace')
-    common = {'use_sim_time': lockstep}
-    sim = {'mode': mode, 'scenario': arg('scenario'), 'autostart': True,
-           'time_origin': TIME_ORIGIN, 'duration': float(arg('duration')),
-           **({'recorder_lead': RECORDER_LEAD} if lockstep else REALTIME_TICKS['sim'])}
-    controller = {**common, 'autostart': True, 'law': arg('law'),
-                  **({'stall_timeout': CONTROLLER_STALL_TIMEOUT} if lockstep
-                     else {'state_timeout': CONTROLLER_STATE_TIMEOUT,
-                           **REALTIME_TICKS['controller']})}
-    trajectory = {**common, 'rate_hz': REFERENCE_RATE_HZ,
-                  'time_origin': TIME_ORIGIN if lockstep else -1.0}
-    recorder = {**common, 'output': arg('bag')}
-    nodes = (('recorder', 'bag_recorder', recorder), ('sim', 'orthosis_sim', sim),
-             ('controller', 'ntsm_controller', controller),
-             ('trajectory', 'trajectory_publisher', trajectory))
+    from orthosis_sim.scenario import load_scenario
+
+    out = arg('out')
+    options = build_parser().parse_args([
+        '--scenario', arg('scenario'), '--mode', arg('mode'), '--controller', arg('law'),
+        '--namespace', arg('namespace'), '--out', out or '.'])
+    if not out:
+        options.out = None      # the recorder's own default folder
+    specs = node_specs(options, load_scenario(options.scenario), float(arg('duration')))
     return [
-        Node(package=PACKAGE, executable=executable, namespace=namespace,
-             parameters=[parameters], output='screen',
-             additional_env=({RT_PRIORITY_VARIABLE: str(DEFAULT_RT_PRIORITY)}
-                             if key in RT_NODES.get(mode, ()) else {}))
-        for key, executable, parameters in nodes]
+        Node(package=PACKAGE, executable=spec.name, output='screen',
+             ros_arguments=spec.ros_args + (['-p', 'autostart:=true'] if spec.key == 'sim'
+                                            else []),
+             additional_env=spec.env)
+        for spec in specs]
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -74,7 +60,8 @@ def generate_launch_description() -> LaunchDescription:
                               description='simulated seconds; 0 = until Ctrl-C'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of the four nodes'),
-        DeclareLaunchArgument('bag', default_value='',
-                              description="bag folder; '' = the recorder's default"),
+        DeclareLaunchArgument('out', default_value='',
+                              description="output folder; the bag goes to OUT/bag; '' = the "
+                                          "recorder's default"),
         OpaqueFunction(function=_nodes),
     ])

@@ -218,12 +218,17 @@ def node_env(domain_id: int) -> dict[str, str]:
 
 
 def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[NodeSpec]:
-    """Return the four nodes' specs: recorder first, so it hears the run from its start."""
+    """
+    Return the four nodes' specs: recorder first, so it hears the run from its start.
+
+    The bag goes to ``args.out/bag``; with ``args.out`` None the recorder picks its folder.
+    """
     sim_time = args.mode == 'lockstep'
     common = {'use_sim_time': 'true' if sim_time else 'false'}
     ref = scenario.reference
     params: dict[str, dict[str, str]] = {
-        'recorder': {**common, RECORDER_OUTPUT: str(args.out / 'bag')},
+        'recorder': {**common, **({RECORDER_OUTPUT: str(args.out / 'bag')}
+                                  if args.out is not None else {})},
         'sim': {'mode': args.mode, 'scenario': str(scenario.source or args.scenario),
                 'time_origin': repr(TIME_ORIGIN), 'duration': repr(duration),
                 **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else

@@ -3,24 +3,24 @@
 """
 A periodic callback on a node's clock that works on the EventsExecutor with sim time.
 
-On the wall clock it is an ordinary rclpy timer. On sim time it is a clock jump callback:
-rclpy's TimeSource calls it from the /clock subscription right after the clock moved, and
-it fires when a period boundary has been reached. This is what an rcl timer on ROS time
-does, minus the second executor pass, and it works where the EventsExecutor's timers
-manager does not support a simulation clock (ros2/rclcpp#2457; seen here as timers firing
-twice for one /clock value, or not for a second). A /clock value published again (delta
-0) fires nothing; a jump backwards (the simulator restarted) restarts the period grid and
-fires at once.
+On the wall clock it is an rclpy timer placed on a grid (below). On sim time it is a clock
+jump callback: rclpy's TimeSource calls it from the /clock subscription right after the
+clock moved, and it fires when a period boundary has been reached. This is what an rcl
+timer on ROS time does, minus the second executor pass, and it works where the
+EventsExecutor's timers manager does not support a simulation clock (ros2/rclcpp#2457;
+seen here as timers firing twice for one /clock value, or not for a second). A /clock
+value published again (delta 0) fires nothing; a jump backwards (the simulator restarted)
+restarts the period grid and fires at once.
 
 The callback runs inside rcl's jump-callback loop, so it must not create or destroy
-anything on the node's ROS clock (timers or jump callbacks); :meth:`ClockTicker.set_period`
-only changes a number.
+anything on the node's ROS clock (timers or jump callbacks); on sim time
+:meth:`ClockTicker.set_timing` only changes a number.
 
 On the wall clock the ticks fall on a fixed grid, whole multiples of the period plus
 ``offset``, so nodes on one machine tick at known phases to each other (as cyclic
 fieldbus devices do on a distributed clock). With ``spin`` > 0 the tick wakes that much
-early and busy-waits to its grid time, paying ``spin`` x rate of one core for a steadier
-period; meanwhile it takes the node's inputs (``poll``), so the tick finds them handled.
+early and busy-waits to its grid time, paying up to ``spin`` x rate of a core for a
+steadier period; meanwhile it takes the node's inputs (``poll``), so the tick finds them handled.
 The EventsExecutor's timer chain (a timer thread, then two events on the main thread)
 wakes about 150 us late at p50 on the 2-core VM, so the busy-wait is shorter than ``spin``.
 """
@@ -125,12 +125,12 @@ class ClockTicker:
         self._period_ns, self._offset_ns, self._spin_ns = timing
         self._next_ns = None
         if self._timer is not None:
-            self._stop_wall()
+            self._destroy_timer()
             self._timer = self._wall_timer()
 
     # -- wall clock ----------------------------------------------------------------------
 
-    def _stop_wall(self) -> None:
+    def _destroy_timer(self) -> None:
         if self._timer is not None:
             self._node.destroy_timer(self._timer)
             self._timer = None
@@ -186,7 +186,7 @@ class ClockTicker:
 
     def cancel(self) -> None:
         """Stop ticking."""
-        self._stop_wall()
+        self._destroy_timer()
         if self._jump is not None:
             self._jump.unregister()
             self._jump = None

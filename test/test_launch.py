@@ -31,15 +31,12 @@ def test_launch_file_describes_the_nodes(path):
     assert description.entities
 
 
-@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
-def test_launch_file_gives_the_nodes_the_runners_settings(mode, monkeypatch):
-    # launch and launch_ros stand-ins that record what the launch file asks for, so this
-    # runs where ros2 launch is not installed.
+def launched_nodes(monkeypatch, **arguments) -> list[dict]:
+    """Run the launch file's node function with launch stand-ins; return the Node kwargs."""
+    # Stand-ins for launch and launch_ros that record what the launch file asks for, so
+    # this runs where ros2 launch is not installed.
     import sys
     import types
-
-    from orthosis_ntsm.experiment import build_parser, node_specs
-    from orthosis_sim.scenario import load_scenario
 
     made = []
     stubs = {name: types.ModuleType(name) for name in (
@@ -47,8 +44,8 @@ def test_launch_file_gives_the_nodes_the_runners_settings(mode, monkeypatch):
     stubs['launch'].LaunchDescription = list
     stubs['launch.actions'].DeclareLaunchArgument = lambda *a, **k: None
     stubs['launch.actions'].OpaqueFunction = lambda function: function
-    values = {'mode': mode, 'scenario': 'dummy', 'law': 'ntsm', 'duration': '2.0',
-              'namespace': '', 'bag': ''}
+    values = {'mode': 'lockstep', 'scenario': 'dummy', 'law': 'ntsm', 'duration': '2.0',
+              'namespace': '', 'out': '', **arguments}
     stubs['launch.substitutions'].LaunchConfiguration = lambda name: types.SimpleNamespace(
         perform=lambda _context: values[name])
     stubs['launch_ros.actions'].Node = lambda **kwargs: made.append(kwargs)
@@ -59,16 +56,33 @@ def test_launch_file_gives_the_nodes_the_runners_settings(mode, monkeypatch):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     module._nodes(None)
-    launched = {n['executable']: (n['parameters'][0], n['additional_env']) for n in made}
-    args = build_parser().parse_args(['--scenario', 'dummy', '--mode', mode, '--out', 'x'])
-    for spec in node_specs(args, load_scenario('dummy'), 2.0):
-        parameters, env = launched[spec.name]
-        assert env == spec.env, spec.name
-        for flag, assignment in zip(spec.ros_args, spec.ros_args[1:]):
-            if flag != '-p':
-                continue
-            name, value = assignment.split(':=')
-            if name in parameters and name not in ('scenario', 'output'):
-                assert str(parameters[name]).lower() == value.lower(), (spec.name, name)
-    for name in ('recorder_lead', 'stall_timeout') if mode == 'lockstep' else ('state_timeout',):
-        assert any(name in p for p, _env in launched.values()), name
+    return made
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_launch_file_gives_the_nodes_the_runners_settings(mode, monkeypatch):
+    from orthosis_ntsm.experiment import build_parser, node_specs
+    from orthosis_sim.scenario import load_scenario
+
+    made = launched_nodes(monkeypatch, mode=mode, out='runs/a', namespace='rehab')
+    launched = {n['executable']: n for n in made}
+    args = build_parser().parse_args(['--scenario', 'dummy', '--mode', mode, '--out',
+                                      'runs/a', '--namespace', 'rehab'])
+    specs = node_specs(args, load_scenario('dummy'), 2.0)
+    assert sorted(launched) == sorted(spec.name for spec in specs)
+    for spec in specs:
+        node = launched[spec.name]
+        extra = ['-p', 'autostart:=true'] if spec.key == 'sim' else []
+        assert node['ros_arguments'] == spec.ros_args + extra, spec.name
+        assert node['additional_env'] == spec.env, spec.name
+    recorder = launched['bag_recorder']['ros_arguments']
+    assert '__ns:=/rehab' in recorder and 'output:=runs/a/bag' in recorder
+    controller = launched['ntsm_controller']['ros_arguments']
+    for name in (('stall_timeout',) if mode == 'lockstep' else ('state_timeout', 'tick_offset')):
+        assert any(a.startswith(f'{name}:=') for a in controller), name
+
+
+def test_launch_file_without_out_leaves_the_bag_folder_to_the_recorder(monkeypatch):
+    made = launched_nodes(monkeypatch, out='')
+    recorder = next(n for n in made if n['executable'] == 'bag_recorder')
+    assert not any(a.startswith('output:=') for a in recorder['ros_arguments'])
