@@ -19,3 +19,5 @@
     time_origin: -1.0
     # joint name written into the reference; any
     joint_name: 'knee'
+    # publish the setpoints up to this far ahead of the clock (at least one period); sim time only, so the node can wake less often than it publishes [s]; [0, 10] s
+    lead: 0.0

@@ -87,6 +87,16 @@ tick and uses the newest at or before it), and
 Override with ``--param trajectory.rate_hz:=1000``.
 """
 
+TRAJECTORY_LEAD = 0.1
+"""
+Lock-step: the trajectory publisher's ``lead`` [s], how far ahead of /clock it publishes.
+
+It takes /clock in 10 ms batches of wall time (trajectory_node.LOCKSTEP_PACE), in which a
+run at 2-3x moves 20-30 ms of sim time; 0.1 s of setpoints ahead (ten at 100 Hz) keeps the
+controller from waiting for one. The setpoints are those of a run without the lead, so
+the numbers do not change.
+"""
+
 RECORDER_LEAD = 0.25
 """
 Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
@@ -242,6 +252,7 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
                        'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz))},
         'trajectory': {**common,
                        'rate_hz': repr(REFERENCE_RATE_HZ),
+                       **({'lead': repr(TRAJECTORY_LEAD)} if sim_time else {}),
                        'time_origin': repr(TIME_ORIGIN) if sim_time else '-1.0',
                        **{key: repr(float(ref[key])) for key in
                           ('mean', 'amplitude', 'frequency', 'smooth_start') if key in ref}},

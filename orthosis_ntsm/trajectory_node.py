@@ -39,8 +39,21 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
               'negative = the time of the first tick; real time: wall-clock seconds',
               low=-1.0, high=1e10),
     ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into the reference'),
+    ParamSpec('lead', 0.0, 's',
+              'publish the setpoints up to this far ahead of the clock (at least one '
+              'period); sim time only, so the node can wake less often than it publishes',
+              low=0.0, high=10.0),
 )
 """Settings of this node that are not reference parameters (see lockstep.md)."""
+
+LOCKSTEP_PACE = 0.01
+"""
+On sim time the node takes /clock in batches, at most every 10 ms of wall time.
+
+/clock arrives once per control period (2-3 kHz of wall time in a lock-step run) and only
+the newest value matters; with ``lead`` covering the sim time that passes meanwhile, the
+setpoints are still at the controller before its ticks need them.
+"""
 
 SPECS: tuple[ParamSpec, ...] = TRAJECTORY_PARAMS + NODE_PARAMS
 """Every parameter the node declares, in declaration order."""
@@ -48,7 +61,17 @@ SPECS: tuple[ParamSpec, ...] = TRAJECTORY_PARAMS + NODE_PARAMS
 REFERENCE_KEYS = ('mean', 'amplitude', 'frequency', 'smooth_start', 'margin')
 
 MAX_BURST = 10
-"""After a stall longer than this many periods the grid restarts at now (real time)."""
+"""On the wall clock, after a stall longer than this many periods the grid moves on."""
+
+MAX_BACKLOG = 1000
+"""
+On sim time, the setpoints caught up after a jump: up to this many periods, all of them.
+
+A lock-step run can pass many periods between two wake-ups of this node (it takes /clock
+in batches); publishing every missed setpoint keeps the controller's choice of setpoint,
+and so the run, independent of when this node woke. Only a jump beyond this (another
+simulator, a later time_origin) moves the grid on, keeping its last MAX_BURST periods.
+"""
 
 REFERENCE_QOS = DATA_QOS
 """Reliable, keep last 1000, volatile: every setpoint reaches the controller in lock-step."""
@@ -118,20 +141,28 @@ class TrajectoryPublisher(Node):
 
     def _tick(self) -> None:
         """
-        Publish every setpoint of the period grid up to one period ahead of now.
+        Publish every setpoint of the period grid up to ``lead`` (one period at least) ahead.
 
         The grid starts at the first tick and steps by 1 / rate_hz, whatever the timer's
-        jitter, so no setpoint is skipped or duplicated. Publishing one period ahead lets
-        the controller's tick at t find the setpoint stamped t already delivered: in
-        lock-step it then waits for the simulator only, not for this node's tick at t.
+        jitter, so no setpoint is skipped or duplicated. Publishing ahead lets the
+        controller's tick at t find the setpoint stamped t already delivered: in lock-step
+        it then waits for the simulator only, not for this node's tick at t. After a gap
+        (MAX_BURST, MAX_BACKLOG) the grid moves on by whole periods.
         """
         if self._changed:
             self._apply_changes()
         now_ns = self.get_clock().now().nanoseconds
         period_ns = round(1e9 / float(self._values['rate_hz']))
-        if self._next_ns is None or self._next_ns < now_ns - MAX_BURST * period_ns:
+        if self._next_ns is None:
             self._next_ns = now_ns
-        while self._next_ns <= now_ns + period_ns:
+        elif self._next_ns < now_ns - (MAX_BACKLOG if self._ticker.sim_time
+                                       else MAX_BURST) * period_ns:
+            # Restart on the grid, MAX_BURST periods back (they cover every tick waiting).
+            self._next_ns += (now_ns - MAX_BURST * period_ns - self._next_ns) \
+                // period_ns * period_ns
+        horizon_ns = now_ns + max(period_ns, round(float(self._values['lead']) * 1e9)
+                                  if self._ticker.sim_time else period_ns)
+        while self._next_ns <= horizon_ns:
             self._publisher.publish(self.message_at(self._next_ns))
             self.published += 1
             self._next_ns += period_ns
@@ -147,7 +178,18 @@ parse_args = ros_node_main.node_options(
 
 def main(args: Sequence[str] | None = None) -> None:
     """Run the node until Ctrl-C, SIGTERM or an external shutdown."""
-    ros_node_main.run(NODE_NAME, lambda _options: TrajectoryPublisher(), parse_args, args)
+    nodes: list[TrajectoryPublisher] = []
+
+    def make_node(_options) -> TrajectoryPublisher:
+        nodes.append(TrajectoryPublisher())
+        return nodes[0]
+
+    def make_executor(context):
+        if nodes and nodes[0].get_parameter('use_sim_time').value:
+            return ros_node_main.BatchingExecutor(context=context, pace=LOCKSTEP_PACE)
+        return ros_node_main.events_executor(context)
+
+    ros_node_main.run(NODE_NAME, make_node, parse_args, args, make_executor=make_executor)
 
 
 if __name__ == '__main__':

@@ -17,6 +17,8 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
 from orthosis_ntsm.reference import SinusoidReference
+from orthosis_ntsm.trajectory_node import MAX_BACKLOG
+from orthosis_ntsm.trajectory_node import MAX_BURST
 from orthosis_ntsm.trajectory_node import TrajectoryPublisher
 
 pytestmark = pytest.mark.ros
@@ -95,6 +97,44 @@ def test_reference_follows_the_sinusoid_at_scenario_time(make_harness):
         expected = core.sample(k * 1e-3)
         assert (point.positions[0], point.velocities[0], point.accelerations[0]) == expected
     assert harness.received[0].points[0].positions[0] == math.pi / 4
+
+
+def test_lead_publishes_the_same_setpoints_further_ahead(make_harness):
+    # lead = 5 ms at 1 kHz: the first tick publishes t = 0 ... 5 ms, each later one the
+    # next; the setpoints are those of the grid, whatever the lead.
+    harness = make_harness(time_origin=1.0, lead=0.005)
+    core = SinusoidReference()
+    harness.tick(T0)
+    harness.spin_until(lambda: len(harness.received) == 6, 'six setpoints')
+    harness.tick(T0 + PERIOD)
+    harness.spin_until(lambda: len(harness.received) == 7, 'the seventh')
+    assert [stamp(msg) for msg in harness.received] == [T0 + k * PERIOD for k in range(7)]
+    for k, msg in enumerate(harness.received):
+        assert msg.points[0].positions[0] == core.sample(k * 1e-3)[0]
+
+
+def test_on_sim_time_a_jump_ahead_publishes_the_whole_grid(make_harness):
+    # Sim time that jumps 50 periods ahead (more than MAX_BURST) fills the grid in: the
+    # stamps of a lock-step run never depend on when this node woke up.
+    harness = make_harness(time_origin=1.0)
+    harness.tick(T0)
+    harness.clock_pub.publish(Clock(clock=rclpy.time.Time(
+        nanoseconds=T0 + 50 * PERIOD).to_msg()))
+    harness.spin_until(lambda: stamp(harness.received[-1]) == T0 + 51 * PERIOD, 'the grid')
+    assert [stamp(msg) for msg in harness.received] == [T0 + k * PERIOD for k in range(52)]
+
+
+def test_on_sim_time_a_jump_beyond_the_backlog_moves_the_grid_on(make_harness):
+    harness = make_harness(time_origin=1.0)
+    harness.tick(T0)
+    count = len(harness.received)
+    jump = T0 + (MAX_BACKLOG + 500) * PERIOD + PERIOD // 2      # between two grid times
+    harness.clock_pub.publish(Clock(clock=rclpy.time.Time(nanoseconds=jump).to_msg()))
+    harness.spin_until(lambda: stamp(harness.received[-1]) > jump, 'setpoints after the jump')
+    stamps = [stamp(msg) for msg in harness.received[count:]]
+    assert all((s - T0) % PERIOD == 0 for s in stamps)          # still on the grid
+    assert stamps[0] == jump - PERIOD // 2 - MAX_BURST * PERIOD
+    assert len(stamps) == MAX_BURST + 2
 
 
 def test_negative_time_origin_is_the_first_tick(make_harness):
