@@ -160,9 +160,8 @@ class TrajectoryPublisher(Node):
             # Restart on the grid, MAX_BURST periods back (they cover every tick waiting).
             self._next_ns += (now_ns - MAX_BURST * period_ns - self._next_ns) \
                 // period_ns * period_ns
-        horizon_ns = now_ns + max(period_ns, round(float(self._values['lead']) * 1e9)
-                                  if self._ticker.sim_time else period_ns)
-        while self._next_ns <= horizon_ns:
+        lead_ns = round(float(self._values['lead']) * 1e9) if self._ticker.sim_time else 0
+        while self._next_ns <= now_ns + max(period_ns, lead_ns):
             self._publisher.publish(self.message_at(self._next_ns))
             self.published += 1
             self._next_ns += period_ns
