@@ -19,6 +19,8 @@ An earlier version timed arrivals at an extra observer node at normal scheduling
 cores that observer waited behind the real-time nodes, and its figures (p99 |error|
 1.0-1.6 ms against 0.14-0.3 ms in the controller, same runs) measured its own delays.
 Targets (issue 3): p99 period error <= 100 us, p99 latency <= 1 ms, no tick > 5 ms late.
+Writes bench/results/bench_realtime.json and a figure of the three distributions
+(bench_realtime.png; README shows one as doc/figures/realtime_ticks.png).
 """
 
 import argparse
@@ -36,6 +38,7 @@ from baseline import bare_loop, describe, grid_loop_result, start_grid_loop  # n
 
 from orthosis_ntsm.bag_reader import read_series  # noqa: E402
 from orthosis_ntsm.experiment import REALTIME_TICKS  # noqa: E402
+from orthosis_ntsm.plots import tick_timing  # noqa: E402
 from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results'
@@ -64,26 +67,38 @@ def percentiles(values: np.ndarray, qs=(10, 50, 90, 95, 98, 99, 99.9)) -> dict:
     return {str(q): float(np.percentile(values, q)) for q in qs} if len(values) else {}
 
 
-def analyse(bag: Path, offset_ns: int) -> dict:
-    """Return the figures of one real-time run's bag; the controller ticks at ``offset_ns``."""
+def tick_series(bag: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the controller's tick times [ns], state ages [us] and the state stamps [ns].
+
+    Only ticks while the simulator ran count, after WARM_UP seconds.
+    """
     series = read_series(bag, ['controller_state', 'joint_states'])
     state, joints = series['controller_state'], series['joint_states']
     data = state.fields['data']
     stamps = np.round(joints.stamp * 1e9).astype(np.int64)
     tick = np.round(data[:, state.labels.index('tick_time')] * 1e9).astype(np.int64)
     running = (tick >= stamps[0] + int(WARM_UP * 1e9)) & (tick <= stamps[-1])
-    tick = tick[running]
     age = (data[running, state.labels.index('state_age')] * 1e6
            if 'state_age' in state.labels else np.zeros(0))
-    age = age[np.isfinite(age)]
-    steps = np.diff(stamps[stamps >= stamps[0] + int(WARM_UP * 1e9)])
+    return tick[running], age[np.isfinite(age)], stamps[stamps >= stamps[0] + WARM_UP * 1e9]
+
+
+def lateness_us(tick: np.ndarray, offset_ns: int) -> np.ndarray:
+    """Return how long after its grid time (whole ms + ``offset_ns``) each tick ran [us]."""
+    return ((tick - offset_ns) % PERIOD_NS) / 1e3
+
+
+def analyse(tick: np.ndarray, age: np.ndarray, stamps: np.ndarray, offset_ns: int) -> dict:
+    """Return the figures of one run (:func:`tick_series`); the controller ticks at offset."""
+    steps = np.diff(stamps)
     return {
         'controller_ticks': period_stats(tick),
-        'tick_lateness_us': percentiles(((tick - offset_ns) % PERIOD_NS) / 1e3),
+        'tick_lateness_us': percentiles(lateness_us(tick, offset_ns)),
         'latency_us': percentiles(age),
         'latency_p50_us': float(np.percentile(age, 50)) if len(age) else None,
         'latency_p99_us': float(np.percentile(age, 99)) if len(age) else None,
-        'simulator_states': int(len(steps) + 1),
+        'simulator_states': int(len(stamps)),
         'simulator_late_ticks': int(np.sum(np.round(steps / PERIOD_NS) - 1)),
     }
 
@@ -122,7 +137,8 @@ def main() -> int:
             name, _, value = param.partition(':=')
             if name in ('controller.tick_offset', 'tick_offset'):
                 offset = float(value)
-        figures = analyse(Path(tmp) / 'run' / 'bag', round(offset * 1e9))
+        tick, age, stamps = tick_series(Path(tmp) / 'run' / 'bag')
+    figures = analyse(tick, age, stamps, round(offset * 1e9))
     result = {'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
               'loadavg_1min': os.getloadavg()[0], 'params': args.param, **figures,
               'baseline': floor, 'beside': beside,
@@ -149,6 +165,11 @@ def main() -> int:
               f'{100 * beside["over_100us_fraction"]:.2f} % of ticks > 100 us late')
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / 'bench_realtime.json').write_text(json.dumps(result, indent=2) + '\n')
+    figure = tick_timing(RESULTS / 'bench_realtime.png', lateness_us(tick, round(offset * 1e9)),
+                         np.abs(np.diff(tick) - PERIOD_NS) / 1e3, age,
+                         result['targets']['period_error_p99_us'],
+                         result['targets']['latency_p99_us'])
+    print(f'wrote {RESULTS / "bench_realtime.json"} and {figure}')
     return 0
 
 

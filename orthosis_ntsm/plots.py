@@ -194,3 +194,32 @@ def commands(path: Path, t, recorded, replayed, law: str, t_recorded=None) -> Pa
     ax2.set_xlabel('time [s]')
     ax2.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def tick_timing(path: Path, lateness_us, period_error_us, latency_us,
+                error_target_us: float, latency_target_us: float) -> Path:
+    """Real-time run: histograms of tick lateness, period error and state -> command latency."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+    panels = ((lateness_us, 'tick after its grid time [us]', None),
+              (period_error_us, '|period - 1 ms| [us]', error_target_us),
+              (latency_us, 'joint_states -> current_command [us]', latency_target_us))
+    for ax, (values, label, target) in zip(axes, panels):
+        values = np.asarray(values, dtype=float)
+        values = values[np.isfinite(values)]
+        ax.set_xlabel(label)
+        if not len(values):
+            ax.text(0.5, 0.5, 'no data', ha='center', va='center', transform=ax.transAxes)
+            continue
+        top = max(float(np.percentile(values, 99.9)) * 1.2, target or 0.0, 1.0)
+        ax.hist(np.clip(values, 0.0, top), bins=80, range=(0.0, top), color='#1f77b4')
+        ax.set_yscale('log')
+        p50, p99 = np.percentile(values, (50, 99))
+        ax.set_title(f'p50 {p50:.0f} us, p99 {p99:.0f} us', fontsize=9)
+        if target is not None:
+            ax.axvline(target, color='#d62728', ls='--', lw=1, label=f'target p99 {target:g} us')
+            ax.legend(loc='upper right', fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel('ticks')
+    fig.suptitle('real time, 1 kHz (the last bin of each panel holds everything beyond it)',
+                 fontsize=9)
+    return _save(fig, path)
