@@ -147,7 +147,9 @@ Measured with bench_realtime.py, interleaved runs of 20 s on the 2-core VM:
   p99 |error| 0.25-0.39 ms; latency p50 0.71-0.73 ms, p99 1.02-1.27 ms;
 - the timers before (free phase, a plain rclpy timer): period p99 |error| 0.30-0.44 ms.
 
-The busy-wait costs CPU: the graph took 1.4 cores instead of 1.0. What is left of the
+With 0.5 ms of spin (five runs) the period p99 |error| was 47-197 us and the latency p99
+0.84-1.37 ms: no clear gain for 0.2 ms more CPU per tick in each node. The busy-wait
+costs CPU: with 0.3 ms the graph took 1.4 cores instead of 1.0. What is left of the
 period error is ticks the platform held back: a bare loop sharing the machine with the
 graph at the same priority was more than 0.1 ms late in 0.8 % of its periods.
 """
