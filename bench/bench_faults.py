@@ -76,10 +76,15 @@ def _jsonable(value):
 def judge_kill(r: dict) -> tuple[bool, str]:
     """Return (passed, outcome) of a simulator kill."""
     measured = r['latency_ms'] if r['fault_ms'] is None else r['fault_ms']
-    ok = (measured <= cases.ZERO_WITHIN_MS and r['fault_reason'] == r['expected_reason']
+    # As test_fault_injection: 50 ms in real time; in lock-step the plant cannot move
+    # without commands, and the stall check waits LOCKSTEP_STALL_TIMEOUT before the 50 ms.
+    within = cases.ZERO_WITHIN_MS + (1000.0 * cases.LOCKSTEP_STALL_TIMEOUT
+                                     if r['mode'] == 'lockstep' else 0.0)
+    ok = (measured <= within and r['fault_reason'] == r['expected_reason']
           and r['tail_all_zero'] and r['stalls_before'] == 0 and r['last_before_kill'] != 0.0)
     clock = 'controller clock; ' if r['fault_ms'] is not None else ''
-    text = (f'0 A after {measured:.1f} ms ({clock}{r["latency_ms"]:.1f} ms at the observer), '
+    text = (f'0 A after {measured:.1f} ms (<= {within:g}; {clock}{r["latency_ms"]:.1f} ms at '
+            'the observer), '
             f"FAULT ({r['fault_reason']}) in /diagnostics after {r['diag_ms']:.1f} ms, "
             f"then 0 A at {r['zero_rate_hz']:.0f} Hz")
     if 'latched_with_fresh_data' in r:
