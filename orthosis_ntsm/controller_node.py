@@ -10,7 +10,9 @@ command through :class:`orthosis_ntsm.safety.SafetySupervisor` and publishes
 ``current_command`` and ``controller_state``. With ``use_sim_time`` it follows the
 lock-step pending-tick rule of doc/lockstep.md, so a lock-step run is bit-identical
 whatever order /clock, joint_states and reference arrive in; in real time a tick never
-waits. Parameter changes are validated by the core and take effect at the next tick.
+waits, and its time on the wall clock is set by ``tick_offset`` and ``tick_spin``
+(:mod:`orthosis_ntsm.ros_ticker`). Parameter changes are validated by the core and take
+effect at the next tick.
 
 A second watchdog runs on the steady (wall) clock, so it works when sim time stops: if
 neither a valid joint state nor a tick came for ``stall_timeout`` wall seconds (the
