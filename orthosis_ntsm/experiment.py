@@ -151,7 +151,7 @@ With 0.5 ms of spin (five runs) the period p99 |error| was 47-197 us and the lat
 0.84-1.37 ms: no clear gain for 0.2 ms more CPU per tick in each node. The busy-wait
 costs CPU: with 0.3 ms the graph took 1.4 cores instead of 1.0. What is left of the
 period error is ticks the platform held back: a bare loop sharing the machine with the
-graph at the same priority was more than 0.1 ms late in 0.8 % of its periods.
+graph at the same priority was more than 0.1 ms late in 0.8-1.4 % of its periods.
 """
 
 RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}
