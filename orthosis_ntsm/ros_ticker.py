@@ -97,6 +97,10 @@ class ClockTicker:
         self._next_ns: int | None = None
         self._timer = None
         self._jump = None
+        self.due_ns: int | None = None
+        """On the wall clock, the grid time [ns] of the tick being run (or the last one)."""
+        self.early_wakeups = 0
+        """Wall-clock wake-ups dropped because they came too early for the next grid time."""
         sim_time = bool(node.get_parameter('use_sim_time').value)
         self.sim_time = not sim_time
         self.set_sim_time(sim_time)
@@ -126,6 +130,7 @@ class ClockTicker:
         self._next_ns = None
         if self._timer is not None:
             self._destroy_timer()
+            self.due_ns = None
             self._timer = self._wall_timer()
 
     # -- wall clock ----------------------------------------------------------------------
@@ -150,13 +155,21 @@ class ClockTicker:
         return self._node.create_timer(self._period, self._on_wall_timer)
 
     def _on_wall_timer(self) -> None:
+        # The grid time this wake-up is for: the first after (now + spin - period), so a
+        # late wake-up runs at once; never one already run. A wake-up more than 2 x spin
+        # before its grid time is dropped, the timer's next call comes in time for it
+        # (the EventsExecutor now and then called the timer twice in one period here).
+        now = time.time_ns()
+        due = grid_after(now + self._spin_ns - self._period_ns, self._period_ns,
+                         self._offset_ns)
+        if self.due_ns is not None and due <= self.due_ns:
+            due = self.due_ns + self._period_ns
+            if due - now > 2 * self._spin_ns:
+                self.early_wakeups += 1
+                return
+        self.due_ns = due
         if self._spin_ns:
-            # The grid time this wake-up is for: the first after (now + spin - period),
-            # so a late wake-up runs at once, and the wait is never longer than 2 x spin.
-            now = time.time_ns()
-            due = grid_after(now + self._spin_ns - self._period_ns, self._period_ns,
-                             self._offset_ns)
-            self._spin_until(min(due, now + 2 * self._spin_ns))
+            self._spin_until(due)
         self._callback()
 
     def _spin_until(self, t_ns: int) -> None:

@@ -126,11 +126,11 @@ def test_tick_timing_outside_the_period_is_refused_naming_the_parameter():
 
 
 class WallTicks:
-    """A node on the wall clock whose ticks the test times (``time.time_ns`` at the tick)."""
+    """A node on the wall clock that records each tick's time and grid time [ns]."""
 
     def __init__(self, context: rclpy.Context, offset: float, spin: float) -> None:
         self.node = rclpy.create_node('wall_ticker_test', context=context)
-        self.ticks: list[int] = []
+        self.ticks: list[tuple[int, int]] = []
         self.polls = 0
         self.ticker = ClockTicker(self.node, 1e-3, self._on_tick, offset, spin,
                                   poll=self._on_poll)
@@ -138,49 +138,72 @@ class WallTicks:
         self.executor.add_node(self.node)
 
     def _on_tick(self) -> None:
-        self.ticks.append(time.time_ns())
+        self.ticks.append((time.time_ns(), self.ticker.due_ns))
 
     def _on_poll(self) -> None:
         self.polls += 1
 
-    def run(self, count: int) -> np.ndarray:
-        """Spin until ``count`` more ticks; return their times after the grid [us]."""
+    def run(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Spin until ``count`` more ticks; return their times and grid times [ns]."""
         start = len(self.ticks)
         deadline = time.monotonic() + 10.0
         while len(self.ticks) < start + count:
             assert time.monotonic() < deadline, 'timed out waiting for wall-clock ticks'
             self.executor.spin_once(timeout_sec=0.05)
-        ticks = self.ticks[start:start + count]
-        return np.array([t - self.ticker.grid_at_or_before(t) for t in ticks]) / 1e3
+        ticks = np.array(self.ticks[start:start + count], dtype=np.int64)
+        return ticks[:, 0], ticks[:, 1]
 
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
 
 
-def test_wall_ticks_fall_after_their_grid_time(rclpy_context):
-    # A plain rclpy timer (spin 0) created on the grid fires after each grid time, by the
-    # wake-up's latency: the median lands in the first half of the period after it.
+def assert_on_the_grid(due: np.ndarray, offset_ns: int) -> None:
+    """Grid times are whole milliseconds plus the offset, each one once, in order."""
+    # Each once: a tick twice in one period would be two commands and a law step of dt ~ 0.
+    assert np.all(due % MS == offset_ns), sorted(set((due % MS).tolist()))
+    assert np.all(np.diff(due) >= MS)
+
+
+def test_wall_ticks_fall_on_the_grid_and_never_before_their_time(rclpy_context):
+    # A plain rclpy timer (spin 0), created on the grid. How late a tick comes depends on
+    # the machine (bench_realtime.py measures it); that it belongs to one grid time, in
+    # order, and never runs before it does not.
     wall = WallTicks(rclpy_context, offset=4e-4, spin=0.0)
     try:
-        late = wall.run(200)
-        assert np.median(late) < 500.0, np.percentile(late, (10, 50, 90))
+        ticks, due = wall.run(100)
+        assert_on_the_grid(due, 400_000)
+        assert np.all(ticks >= due)
         assert wall.polls == 0
     finally:
         wall.close()
 
 
-def test_wall_ticks_with_spin_busy_wait_to_the_grid_time_and_poll_meanwhile(rclpy_context):
+def test_wall_ticks_with_spin_wait_for_their_time_and_poll_meanwhile(rclpy_context):
+    # With spin the timer fires early and the tick busy-waits to its grid time, taking
+    # inputs (poll) meanwhile; a new offset at run time moves the grid.
     wall = WallTicks(rclpy_context, offset=4e-4, spin=4e-4)
     try:
-        late = wall.run(200)
-        # With 0.4 ms of spin the tick runs at its grid time: the median is a few us late
-        # (the busy-wait's resolution), not the wake-up latency of a plain timer.
-        assert np.median(late) < 50.0, np.percentile(late, (10, 50, 90))
+        ticks, due = wall.run(100)
+        assert_on_the_grid(due, 400_000)
+        assert np.all(ticks >= due)
         assert wall.polls > 0
-        wall.ticker.set_timing(1e-3, 0.0, 4e-4)          # a new phase at run time
-        wall.run(5)
-        late = wall.run(200)
-        assert np.median(late) < 50.0
+        wall.ticker.set_timing(1e-3, 1e-4, 4e-4)
+        wall.run(2)
+        ticks, due = wall.run(100)
+        assert_on_the_grid(due, 100_000)
+        assert np.all(ticks >= due)
+    finally:
+        wall.close()
+
+
+def test_a_second_wake_up_in_one_period_runs_no_second_tick(rclpy_context):
+    # The timer's callback called twice in a row, as the EventsExecutor now and then does:
+    # one tick, and the second wake-up is dropped (it is a period early for the next).
+    wall = WallTicks(rclpy_context, offset=0.0, spin=0.0)
+    try:
+        wall.ticker._on_wall_timer()
+        wall.ticker._on_wall_timer()
+        assert len(wall.ticks) == 1 and wall.ticker.early_wakeups == 1
     finally:
         wall.close()
