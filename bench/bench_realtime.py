@@ -37,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe, grid_loop_result, start_grid_loop  # noqa: E402
 
 from orthosis_ntsm.bag_reader import read_series  # noqa: E402
+from orthosis_ntsm.experiment import parse_param  # noqa: E402
 from orthosis_ntsm.experiment import REALTIME_TICKS  # noqa: E402
 from orthosis_ntsm.plots import tick_timing  # noqa: E402
 from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
@@ -133,12 +134,12 @@ def main() -> int:
             print(done.stdout + done.stderr, file=sys.stderr)
             return 1
         offset = REALTIME_TICKS['controller']['tick_offset']
-        for param in args.param:
-            name, _, value = param.partition(':=')
-            if name in ('controller.tick_offset', 'tick_offset'):
+        for key, name, value in map(parse_param, args.param):
+            if (key, name) == ('controller', 'tick_offset'):
                 offset = float(value)
+        offset_ns = round(offset * 1e9)
         tick, age, stamps = tick_series(Path(tmp) / 'run' / 'bag')
-    figures = analyse(tick, age, stamps, round(offset * 1e9))
+    figures = analyse(tick, age, stamps, offset_ns)
     result = {'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
               'loadavg_1min': os.getloadavg()[0], 'params': args.param, **figures,
               'baseline': floor, 'beside': beside,
@@ -165,7 +166,7 @@ def main() -> int:
               f'{100 * beside["over_100us_fraction"]:.2f} % of ticks > 100 us late')
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / 'bench_realtime.json').write_text(json.dumps(result, indent=2) + '\n')
-    figure = tick_timing(RESULTS / 'bench_realtime.png', lateness_us(tick, round(offset * 1e9)),
+    figure = tick_timing(RESULTS / 'bench_realtime.png', lateness_us(tick, offset_ns),
                          np.abs(np.diff(tick) - PERIOD_NS) / 1e3, age,
                          result['targets']['period_error_p99_us'],
                          result['targets']['latency_p99_us'])

@@ -130,15 +130,16 @@ class ClockTicker:
         self._next_ns = None
         if self._timer is not None:
             self._destroy_timer()
-            self.due_ns = None
             self._timer = self._wall_timer()
 
     # -- wall clock ----------------------------------------------------------------------
 
     def _destroy_timer(self) -> None:
+        """Stop the wall-clock ticks; their grid starts afresh with the next timer."""
         if self._timer is not None:
             self._node.destroy_timer(self._timer)
             self._timer = None
+        self.due_ns = None
 
     def _wall_timer(self):
         """
