@@ -81,12 +81,15 @@ def judge_kill(r: dict) -> tuple[bool, str]:
     within = cases.ZERO_WITHIN_MS + (1000.0 * cases.LOCKSTEP_STALL_TIMEOUT
                                      if r['mode'] == 'lockstep' else 0.0)
     ok = (measured <= within and r['fault_reason'] == r['expected_reason']
-          and r['tail_all_zero'] and r['stalls_before'] == 0 and r['last_before_kill'] != 0.0)
+          and r['tail_all_zero'] and r['stalls_before'] == 0 and r['last_before_kill'] != 0.0
+          and not r['shm_ports'])
     clock = 'controller clock; ' if r['fault_ms'] is not None else ''
     text = (f'0 A after {measured:.1f} ms (<= {within:g}; {clock}{r["latency_ms"]:.1f} ms at '
             'the observer), '
             f"FAULT ({r['fault_reason']}) in /diagnostics after {r['diag_ms']:.1f} ms, "
             f"then 0 A at {r['zero_rate_hz']:.0f} Hz")
+    if r['shm_ports']:
+        text += f"; shared-memory ports mapped: {r['shm_ports']}"
     if 'latched_with_fresh_data' in r:
         ok = ok and r['latched_with_fresh_data'] and r['enable_success'] \
             and r['moves_after_enable']

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import struct
 import sys
 import threading
@@ -30,6 +31,7 @@ import yaml
 
 from orthosis_ntsm.bag_reader import bag_info, iter_raw
 from orthosis_ntsm.errors import BagError, OrthosisError
+from orthosis_ntsm.ros_env import node_profile
 from orthosis_ntsm.topics import CLOCK
 
 NODE_NAME = 'orthosis_play'
@@ -173,8 +175,11 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
                           reliability=getattr(ReliabilityPolicy, offered['reliability']),
                           durability=getattr(DurabilityPolicy, offered['durability']))
 
+    profile_warning = node_profile(os.environ)
     rclpy.init(args=ros_args)
     node = Node(NODE_NAME)
+    if profile_warning is not None:
+        node.get_logger().warning(profile_warning)
     try:
         publishers = {topic: node.create_publisher(message_class(msgtype), topic,
                                                    profile(topic))

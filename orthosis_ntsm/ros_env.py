@@ -7,13 +7,18 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from typing import Mapping
+from typing import MutableMapping
 
 from orthosis_ntsm.errors import OrthosisError
 
 FASTDDS_PROFILE = Path(__file__).with_name('fastdds_profile.xml')
-"""Fast DDS defaults: faster discovery of nodes that start together, 10 ms NACK suppression."""
+"""
+Fast DDS defaults for loopback graphs: user data over UDP on 127.0.0.1 rather than shared
+memory (a killed peer cannot block a publish), faster discovery, 10 ms NACK suppression.
+"""
 
 PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+RANGE_VARIABLE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 
 
 def localhost_env(base: Mapping[str, str], domain_id: int | None = None) -> dict[str, str]:
@@ -24,13 +29,31 @@ def localhost_env(base: Mapping[str, str], domain_id: int | None = None) -> dict
     ``ROS_STATIC_PEERS`` is dropped, so no discovery traffic leaves the loopback.
     """
     env = dict(base)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env[RANGE_VARIABLE] = 'LOCALHOST'
     env.pop('ROS_STATIC_PEERS', None)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     if not env.get(PROFILE_VARIABLE):
         env[PROFILE_VARIABLE] = str(FASTDDS_PROFILE)
     return env
+
+
+def node_profile(environ: MutableMapping[str, str]) -> str | None:
+    """
+    Give a node on LOCALHOST discovery our DDS profile; return a warning if it runs without.
+
+    Called before rclpy starts. A profile the user chose is kept. The profile is not applied
+    to wider discovery ranges: it would keep every node's data on 127.0.0.1.
+    """
+    if environ.get(RANGE_VARIABLE) == 'LOCALHOST' and not environ.get(PROFILE_VARIABLE):
+        environ[PROFILE_VARIABLE] = str(FASTDDS_PROFILE)
+    profile = environ.get(PROFILE_VARIABLE, '')
+    if profile == str(FASTDDS_PROFILE):
+        return None
+    return (f'Fast DDS may carry this node\'s data over shared memory ({PROFILE_VARIABLE}='
+            f'{profile or "unset"}, {RANGE_VARIABLE}={environ.get(RANGE_VARIABLE, "unset")}): '
+            'a peer killed while it holds a shared-memory port lock blocks a publish for '
+            f'1 s. On one host, {FASTDDS_PROFILE} avoids it (README, Safety).')
 
 
 RT_PRIORITY_VARIABLE = 'ORTHOSIS_RT_PRIORITY'

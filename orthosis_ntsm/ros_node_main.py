@@ -39,6 +39,7 @@ from rclpy.utilities import remove_ros_args
 
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import ParamSpec
+from orthosis_ntsm.ros_env import node_profile
 from orthosis_ntsm.ros_env import request_rt_priority
 
 FLUSH_TIMEOUT = 1.0
@@ -152,6 +153,7 @@ def run(name: str, make_node: Callable[[object], Node],
     except OrthosisError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
+    profile_warning = node_profile(os.environ)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -162,6 +164,8 @@ def run(name: str, make_node: Callable[[object], Node],
         if scheduling is not None:
             applied, what = scheduling
             (node.get_logger().info if applied else node.get_logger().warning)(what)
+        if profile_warning is not None:
+            node.get_logger().warning(profile_warning)
         # Start-up objects (modules, the node, its scenario) into the permanent generation:
         # a full collection then scans only what the run allocates. Measured in the
         # controller: 10-15 ms per full collection before, 0.002 ms after; such a pause

@@ -117,6 +117,20 @@ def cmdline(pid: int) -> str:
         return ''
 
 
+def shared_memory_ports(pid: int) -> list[str]:
+    """
+    Return the Fast DDS shared-memory ports ``pid`` has mapped (from /proc/PID/maps).
+
+    A process maps its own port to receive and a peer's to send to it; with the package's
+    DDS profile neither happens (orthosis_ntsm/fastdds_profile.xml says why).
+    """
+    try:
+        with open(f'/proc/{pid}/maps', encoding='ascii', errors='replace') as maps:
+            return sorted({line.split()[-1] for line in maps if '/fastrtps_port' in line})
+    except OSError:
+        return []
+
+
 def rss_kib(pid: int) -> int | None:
     """Return VmRSS of ``pid`` [KiB] from /proc/PID/status, or None if it is gone."""
     try:

@@ -36,6 +36,7 @@ from ros_helpers import executable  # noqa: E402
 from ros_helpers import group_members  # noqa: E402
 from ros_helpers import NodeProc  # noqa: E402
 from ros_helpers import Observer  # noqa: E402
+from ros_helpers import shared_memory_ports  # noqa: E402
 
 from orthosis_ntsm.bag_reader import bag_info  # noqa: E402
 from orthosis_ntsm.bag_reader import read_series  # noqa: E402
@@ -173,6 +174,9 @@ def case_sim_killed(env: dict[str, str], workdir: Path, mode: str, restart: bool
         before = obs.last_diag()
         mark = len(obs.diagnostics)
         last_before = obs.commands[-1][1]
+        # No writer may push into a shared-memory port a dying process can leave locked.
+        shm_ports = {proc.name: shared_memory_ports(proc.pid) for proc in graph.live()}
+        shm_ports['observer'] = shared_memory_ports(os.getpid())
         kill_ns = sim.kill()
         # Latency from the best-effort reader: a reliable one may deliver a lost pre-kill
         # command late, as if it had been sent after the kill.
@@ -207,6 +211,7 @@ def case_sim_killed(env: dict[str, str], workdir: Path, mode: str, restart: bool
             'zero_rate_hz': rate, 'tail_all_zero': all(u == 0.0 for _t, u in tail),
             'stalls_before': int(before.get('faults.state_stalled', '0')),
             'answer_max_ms': float(before.get('answer_max_ms', 'nan')),
+            'shm_ports': {name: ports for name, ports in shm_ports.items() if ports},
         }
         if restart:
             result.update(restart_sim(graph, mode))
@@ -473,6 +478,7 @@ def test_trip_latches_fault_only_when_enabled():
 @pytest.mark.slow
 def test_simulator_killed_in_real_time_then_restarted(ros_env, tmp_path):
     r = case_sim_killed(ros_env, tmp_path, 'realtime', restart=True)
+    assert r['shm_ports'] == {}, r
     assert r['state_before'] in ('ENABLED', None) and r['last_before_kill'] != 0.0
     assert r['fault_ms'] <= ZERO_WITHIN_MS, r     # 0 A from the controller's fault tick on
     assert r['fault_reason'] == 'stale_state'
@@ -486,6 +492,7 @@ def test_simulator_killed_in_real_time_then_restarted(ros_env, tmp_path):
 @pytest.mark.slow
 def test_simulator_killed_in_lockstep(ros_env, tmp_path):
     r = case_sim_killed(ros_env, tmp_path, 'lockstep')
+    assert r['shm_ports'] == {}, r
     within_ms = 1000.0 * LOCKSTEP_STALL_TIMEOUT + ZERO_WITHIN_MS
     assert r['last_before_kill'] != 0.0 and r['stalls_before'] == 0, r
     assert r['latency_ms'] <= within_ms, r

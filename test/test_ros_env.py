@@ -3,12 +3,14 @@
 """The environment of the package's ROS processes: loopback discovery, DDS profile, priority."""
 
 import re
+from xml.etree import ElementTree
 
 import pytest
 
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.ros_env import FASTDDS_PROFILE
 from orthosis_ntsm.ros_env import localhost_env
+from orthosis_ntsm.ros_env import node_profile
 from orthosis_ntsm.ros_env import request_rt_priority
 
 
@@ -34,3 +36,28 @@ def test_if_no_rt_priority_is_asked_then_expect_nothing_done():
 def test_if_the_rt_priority_is_not_1_to_99_then_expect_an_error_naming_it(text):
     with pytest.raises(OrthosisError, match=f"ORTHOSIS_RT_PRIORITY='{re.escape(text)}'"):
         request_rt_priority({'ORTHOSIS_RT_PRIORITY': text})
+
+
+def test_if_a_node_starts_on_localhost_discovery_then_expect_our_profile_and_no_warning():
+    environ = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    assert node_profile(environ) is None
+    assert environ['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(FASTDDS_PROFILE)
+
+
+@pytest.mark.parametrize('environ', [
+    {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'FASTRTPS_DEFAULT_PROFILES_FILE': '/x.xml'},
+    {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, {}])
+def test_if_a_node_runs_without_our_profile_then_expect_it_left_so_and_a_warning(environ):
+    before = dict(environ)
+    warning = node_profile(environ)
+    assert environ == before       # a wider range keeps the middleware's default transports
+    assert 'shared memory' in warning and str(FASTDDS_PROFILE) in warning
+    assert environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', 'unset') in warning
+
+
+def test_if_the_profile_is_read_then_expect_user_data_on_udp_loopback_only():
+    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    participant = ElementTree.parse(FASTDDS_PROFILE).find('p:participant', ns)
+    locators = participant.findall('p:rtps/p:defaultUnicastLocatorList/p:locator/*', ns)
+    assert [(loc.tag.split('}')[1], loc.findtext('p:address', namespaces=ns))
+            for loc in locators] == [('udpv4', '127.0.0.1')]
