@@ -238,18 +238,18 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
     sim_time = args.mode == 'lockstep'
     common = {'use_sim_time': 'true' if sim_time else 'false'}
     ref = scenario.reference
+    ticks = {key: {name: repr(value) for name, value in timing.items()}
+             for key, timing in REALTIME_TICKS.items()}
     params: dict[str, dict[str, str]] = {
         'recorder': {**common, **({RECORDER_OUTPUT: str(args.out / 'bag')}
                                   if args.out is not None else {})},
         'sim': {'mode': args.mode, 'scenario': str(scenario.source or args.scenario),
                 'time_origin': repr(TIME_ORIGIN), 'duration': repr(duration),
-                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else
-                   {name: repr(value) for name, value in REALTIME_TICKS['sim'].items()})},
+                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else ticks['sim'])},
         'controller': {**common, 'autostart': 'true', 'law': args.controller,
                        **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
                           else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT),
-                                **{name: repr(value) for name, value
-                                   in REALTIME_TICKS['controller'].items()}}),
+                                **ticks['controller']}),
                        'current_limit': repr(float(scenario.current_limit)),
                        'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz))},
         'trajectory': {**common,
