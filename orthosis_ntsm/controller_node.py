@@ -132,13 +132,13 @@ STATE_CODES: dict[SafetyState, float] = {
 
 COMMAND_QOS = DATA_QOS
 """
-current_command and controller_state: reliable, keep last 1000, volatile. A command must
+current_command and controller_state: reliable, keep last 100, volatile. A command must
 not be dropped silently (lock-step advances one period per command) and a late joiner must
 not get a stale one, so neither sensor-data (best effort) nor transient-local QoS."""
 
 INPUT_QOS = DATA_QOS
 """
-joint_states, reference, estop: reliable, keep last 1000, volatile (matches the simulator
+joint_states, reference, estop: reliable, keep last 100, volatile (matches the simulator
 and the trajectory publisher; a best-effort publisher does not match a reliable reader)."""
 
 PENDING_TIMEOUT = 1.0
@@ -222,6 +222,7 @@ class ControllerNode(Node):
                                    float(values['tick_offset']), float(values['tick_spin']),
                                    poll=self._take_inputs)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diagnostics_due = False
         self._diagnostics_timer = diagnostics_timer(
             self, values['diagnostics_rate_hz'], self._on_diagnostics, self._steady)
         self._state_wall: float | None = None     # monotonic time of the last valid state
@@ -506,6 +507,8 @@ class ControllerNode(Node):
         self._state_pub.publish(self._state_message(output, u, u_law, state, theta_d,
                                                     theta_d_dot, theta_d_ddot, now, state_age))
         self._log_events()
+        if self._diagnostics_due:
+            self._publish_diagnostics()
 
     def _state_message(self, out: LawOutput | None, u: float, u_law: float,
                        state: SafetyState, theta_d: float, theta_d_dot: float,
@@ -593,6 +596,17 @@ class ControllerNode(Node):
                 f'tick at {t_ns / 1e9:.6f} s waited {PENDING_TIMEOUT:g} s for '
                 'joint_states/reference; completing it with the data at hand')
             self._complete(t_ns)
+        if self._lockstep or self._diagnostics_due:
+            self._publish_diagnostics()
+        else:
+            # On the wall clock the next tick sends them right after its command, in the
+            # slack before the tick after: run from this timer's own phase, their ~0.2 ms
+            # made a tick more than a period late about once a second (2 runs of 30 s).
+            # Due twice without a tick in between, they go out from here.
+            self._diagnostics_due = True
+
+    def _publish_diagnostics(self) -> None:
+        self._diagnostics_due = False
         self._diagnostics_pub.publish(self.diagnostics_message())
 
     def diagnostics_message(self) -> DiagnosticArray:
@@ -621,7 +635,7 @@ class ControllerNode(Node):
             else:
                 logger.info(event.message)
             event = self._supervisor.pop_event()
-        self._diagnostics_pub.publish(self.diagnostics_message())
+        self._publish_diagnostics()
 
 
 parse_args = ros_node_main.node_options(

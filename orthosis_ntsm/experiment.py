@@ -97,14 +97,15 @@ controller from waiting for one. The setpoints are those of a run without the le
 the numbers do not change.
 """
 
-RECORDER_LEAD = 0.25
+RECORDER_LEAD = 0.08
 """
 Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
 
-The writers keep the last 1000 samples (1 s at 1 kHz); a recorder further behind than that
-loses the oldest. The simulator holds a command while it is more than 0.25 s of sim time
-ahead of the recorder's ``recorder_progress``: a quarter of the history, and 25 of the
-recorder's 10 ms batches, so the loop rarely waits for a recorder that keeps up.
+The writers keep the last 100 samples (ros_qos.DATA_DEPTH, 0.1 s at 1 kHz); a recorder
+that falls further behind in receiving loses the oldest. The simulator holds a command
+while it is more than 80 ms of sim time ahead of the recorder's ``recorder_progress``:
+eight of the recorder's 10 ms batches (0.25 s with the earlier depth of 1000; lock-step
+speed the same within noise, 2.60-2.69x in three runs).
 """
 
 DEFAULT_RT_PRIORITY = 50

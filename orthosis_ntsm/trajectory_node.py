@@ -74,7 +74,7 @@ simulator, a later time_origin) moves the grid on, keeping its last MAX_BURST pe
 """
 
 REFERENCE_QOS = DATA_QOS
-"""Reliable, keep last 1000, volatile: every setpoint reaches the controller in lock-step."""
+"""Reliable, keep last 100, volatile: every setpoint reaches the controller in lock-step."""
 
 
 def make_reference(values: Mapping[str, Value]) -> SinusoidReference:

@@ -424,6 +424,36 @@ def test_estop_latched_until_released_and_enabled(make_harness):
     harness.spin_until(lambda: harness.commands[-1] != 0.0, 'output after enable')
 
 
+class SentMessages(list):
+    """Stands in for a publisher: keeps what would be published."""
+
+    def publish(self, msg) -> None:
+        self.append(msg)
+
+
+def test_real_time_diagnostics_go_out_after_the_next_tick_command(make_harness):
+    harness = make_harness(law='p', sim_time=False, autostart=True, state_timeout=0.05)
+    Feeder(harness)
+    harness.spin_until(lambda: harness.commands and harness.commands[-1] != 0.0, 'output')
+    controller = harness.controller
+    sent = controller._diagnostics_pub = SentMessages()
+    controller._on_diagnostics()
+    assert sent == []                    # due: not built in the timer's own phase
+    ticks = controller.counters['ticks']
+    harness.spin_until(lambda: sent, 'diagnostics after a tick')
+    assert controller.counters['ticks'] == ticks + 1       # sent by the first tick after
+    controller._on_diagnostics()
+    controller._on_diagnostics()
+    assert len(sent) == 2                # due twice without a tick: sent by the timer
+
+
+def test_lockstep_diagnostics_go_out_from_their_timer(make_harness):
+    harness = make_harness(law='p')
+    sent = harness.controller._diagnostics_pub = SentMessages()
+    harness.controller._on_diagnostics()
+    assert len(sent) == 1                # sim time may stop; the steady timer must send
+
+
 def test_diagnostics_content(make_harness):
     harness = make_harness(law='p', sim_time=False, autostart=True, state_timeout=0.05)
     feeder = Feeder(harness)

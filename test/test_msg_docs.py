@@ -23,6 +23,7 @@ from rclpy.parameter import Parameter
 
 from orthosis_ntsm import ros_params
 from orthosis_ntsm.controller_node import ControllerNode
+from orthosis_ntsm.ros_qos import DATA_DEPTH
 from orthosis_ntsm.trajectory_node import TrajectoryPublisher
 
 pytestmark = pytest.mark.ros
@@ -154,6 +155,33 @@ def test_pages_match_the_live_graph(repo_root: Path, graph):
         for role in ('publishers', 'subscribers', 'servers'):
             extra = graph_of[node][role] - documented[node][role]
             assert not extra, f'{node} {role} {sorted(extra)} undocumented in msg_docs/'
+
+
+DATA_PAGES = ('joint_states', 'reference', 'current_command', 'controller_state',
+              'human_torque', 'clock')
+"""The 1 kHz topics, published with orthosis_ntsm.ros_qos.DATA_QOS."""
+
+
+def test_pages_state_the_live_publishers_qos(repo_root: Path, graph):
+    words = {'RELIABLE': 'reliable', 'BEST_EFFORT': 'best effort',
+             'VOLATILE': 'volatile', 'TRANSIENT_LOCAL': 'transient-local'}
+    observer, nodes = graph['observer'], graph['nodes']
+    checked = set()
+    for page, fields in read_pages(repo_root).items():
+        if fields['kind'] != 'topic':
+            continue
+        offered = fields['QoS'].split(';')[0]          # the publishers' part
+        if page in DATA_PAGES:
+            assert f'keep last {DATA_DEPTH},' in offered, f'msg_docs/{page}.md: {offered}'
+        name = resolved(fields['name'], 'ntsm_controller')
+        for info in observer.get_publishers_info_by_topic(name):
+            if info.node_name not in nodes:
+                continue
+            for policy in (info.qos_profile.reliability, info.qos_profile.durability):
+                assert words[policy.name] in offered, \
+                    f'msg_docs/{page}.md says {offered!r}; {info.node_name} offers {policy.name}'
+            checked.add(page)
+    assert set(DATA_PAGES) <= checked, checked
 
 
 def test_parameters_page_matches_the_live_nodes(repo_root: Path, graph):
