@@ -601,7 +601,7 @@ class ControllerNode(Node):
         else:
             # On the wall clock the next tick sends them right after its command, in the
             # slack before the tick after: run from this timer's own phase, their ~0.2 ms
-            # made a tick more than a period late about once a second (2 runs of 30 s).
+            # made a tick more than a period late in about a third of their calls.
             # Due twice without a tick in between, they go out from here.
             self._diagnostics_due = True
 

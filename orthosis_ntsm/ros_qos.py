@@ -21,7 +21,7 @@ own readers, so its executor may lag a second; in lock-step the simulator keeps 
 spent milliseconds about once a second on its history (its receive thread busy 2.5-4 ms
 on a 124-byte ACKNACK, in strace and a thread sampler): the controller's ticks clustered
 more than a period late at that phase, 40-50 times in 30 s; with 100 the cluster went,
-and lock-step bags stayed complete (6 runs). Best-effort (sensor-data) QoS would be wrong
+and lock-step bags stayed complete (14 runs). Best-effort (sensor-data) QoS would be wrong
 for a command, and transient-local would hand a late joiner a stale one.
 """
 
