@@ -116,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--out', type=Path, default=RESULTS)
     args = parser.parse_args(argv)
+    # This process's own participants (the observers) too: loopback, the package's profile
+    # (a peer on shared memory makes the nodes push into its port, see fastdds_profile.xml).
+    os.environ.update(localhost_env(os.environ))
     workdir = Path(tempfile.mkdtemp(prefix='bench_faults_'))
     bench = Bench(workdir, args.seed)
     rnd = bench.random

@@ -111,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--baseline', type=float, default=60.0,
                         help='seconds of the bare 1 kHz loop run first, alone (0 = skip)')
     args = parser.parse_args(argv)
+    # This process's own participant (the diagnostics listener) too: loopback, the package's
+    # profile (a peer on shared memory makes the nodes push into its port).
+    os.environ.update(localhost_env(os.environ))
     floor = bare_loop(args.baseline) if args.baseline > 0 else None
     if floor is not None:
         print(describe(floor), flush=True)
