@@ -39,6 +39,7 @@ from rclpy.utilities import remove_ros_args
 
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import ParamSpec
+from orthosis_ntsm.ros_env import lock_memory
 from orthosis_ntsm.ros_env import node_profile
 from orthosis_ntsm.ros_env import request_rt_priority
 
@@ -153,6 +154,8 @@ def run(name: str, make_node: Callable[[object], Node],
     except OrthosisError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
+    # A real-time node also keeps its pages in RAM, before rclpy maps its own.
+    memory = lock_memory() if scheduling is not None else None
     profile_warning = node_profile(os.environ)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
@@ -164,6 +167,9 @@ def run(name: str, make_node: Callable[[object], Node],
         if scheduling is not None:
             applied, what = scheduling
             (node.get_logger().info if applied else node.get_logger().warning)(what)
+        if memory is not None:
+            locked, what = memory
+            (node.get_logger().info if locked else node.get_logger().warning)(what)
         if profile_warning is not None:
             node.get_logger().warning(profile_warning)
         # Start-up objects (modules, the node, its scenario) into the permanent generation:

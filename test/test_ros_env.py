@@ -2,7 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The environment of the package's ROS processes: loopback discovery, DDS profile, priority."""
 
+from pathlib import Path
 import re
+import subprocess
+import sys
 from xml.etree import ElementTree
 
 import pytest
@@ -61,3 +64,19 @@ def test_if_the_profile_is_read_then_expect_user_data_on_udp_loopback_only():
     locators = participant.findall('p:rtps/p:defaultUnicastLocatorList/p:locator/*', ns)
     assert [(loc.tag.split('}')[1], loc.findtext('p:address', namespaces=ns))
             for loc in locators] == [('udpv4', '127.0.0.1')]
+
+
+def test_if_a_process_locks_its_memory_then_expect_touched_pages_locked_or_a_clear_reason():
+    script = ('from orthosis_ntsm.ros_env import lock_memory\n'
+              'locked, what = lock_memory()\n'
+              'block = bytearray(4 << 20)\n'   # touched after the lock: counted as locked
+              'kib = [int(line.split()[1]) for line in open("/proc/self/status")\n'
+              '       if line.startswith("VmLck:")][0]\n'
+              'print(locked, kib, what)\n')
+    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parent.parent).stdout
+    locked, kib, what = out.split(' ', 2)
+    if locked == 'True':
+        assert int(kib) >= 4096 and 'mlockall' in what
+    else:                          # no CAP_IPC_LOCK: the node runs on and says why
+        assert int(kib) == 0 and 'memory not locked' in what and 'memlock' in what
