@@ -250,7 +250,7 @@ def main(args: Sequence[str] | None = None) -> None:
 
     ros_node_main.run(NODE_NAME, lambda opts: BagRecorder(parameter_overrides=overrides(opts)),
                       build_parser().parse_args, args, close,
-                      lambda context: BatchingExecutor(context=context, pace=BATCH_PERIOD))
+                      lambda node: BatchingExecutor(context=node.context, pace=BATCH_PERIOD))
 
 
 if __name__ == '__main__':

@@ -25,7 +25,6 @@ from typing import Callable, Sequence
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.context import Context
 from rclpy.executors import Executor
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidHandle
@@ -72,9 +71,9 @@ class BatchingExecutor(SingleThreadedExecutor):
         yield from super()._wait_for_ready_callbacks(*args, **kwargs)
 
 
-def events_executor(context: Context) -> Executor:
-    """Return rclpy's EventsExecutor on ``context`` (the default of :func:`spin`)."""
-    return EventsExecutor(context=context)
+def events_executor(node: Node) -> Executor:
+    """Return rclpy's EventsExecutor on ``node``'s context (the default of :func:`spin`)."""
+    return EventsExecutor(context=node.context)
 
 
 SPIN_TIMEOUT = 0.1
@@ -104,11 +103,11 @@ class StopRequest:
         return self.signal is not None
 
 
-def spin(node: Node, make_executor: Callable[[Context], Executor] = events_executor,
+def spin(node: Node, make_executor: Callable[[Node], Executor] = events_executor,
          stop: StopRequest | None = None) -> None:
-    """Spin ``node`` on ``make_executor(context)`` until ``stop`` or the context ends."""
+    """Spin ``node`` on ``make_executor(node)`` until ``stop`` or the context ends."""
     stop = StopRequest() if stop is None else stop
-    executor = make_executor(node.context)
+    executor = make_executor(node)
     executor.add_node(node)
     try:
         while node.context.ok() and not stop:
@@ -137,7 +136,7 @@ def run(name: str, make_node: Callable[[object], Node],
         parse_args: Callable[[Sequence[str]], object],
         args: Sequence[str] | None = None,
         on_exit: Callable[[Node], None] | None = None,
-        make_executor: Callable[[Context], Executor] = events_executor) -> None:
+        make_executor: Callable[[Node], Executor] = events_executor) -> None:
     """
     Parse our options, start rclpy, spin the node, and always shut down cleanly.
 
@@ -154,9 +153,12 @@ def run(name: str, make_node: Callable[[object], Node],
     except OrthosisError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
-    # A real-time node also keeps its pages in RAM, before rclpy maps its own.
-    memory = lock_memory() if scheduling is not None else None
+    # (ok, what) to log once the node exists. A real-time node also keeps its pages in
+    # RAM, locked before rclpy maps its own.
+    notes = [] if scheduling is None else [scheduling, lock_memory()]
     profile_warning = node_profile(os.environ)
+    if profile_warning is not None:
+        notes.append((False, profile_warning))
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -164,14 +166,8 @@ def run(name: str, make_node: Callable[[object], Node],
     node = None
     try:
         node = make_node(options)
-        if scheduling is not None:
-            applied, what = scheduling
-            (node.get_logger().info if applied else node.get_logger().warning)(what)
-        if memory is not None:
-            locked, what = memory
-            (node.get_logger().info if locked else node.get_logger().warning)(what)
-        if profile_warning is not None:
-            node.get_logger().warning(profile_warning)
+        for ok, what in notes:
+            (node.get_logger().info if ok else node.get_logger().warning)(what)
         # Start-up objects (modules, the node, its scenario) into the permanent generation:
         # a full collection then scans only what the run allocates. Measured in the
         # controller: 10-15 ms per full collection before, 0.002 ms after; such a pause

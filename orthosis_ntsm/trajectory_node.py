@@ -177,18 +177,13 @@ parse_args = ros_node_main.node_options(
 
 def main(args: Sequence[str] | None = None) -> None:
     """Run the node until Ctrl-C, SIGTERM or an external shutdown."""
-    nodes: list[TrajectoryPublisher] = []
+    def make_executor(node: TrajectoryPublisher):
+        if node.get_parameter('use_sim_time').value:
+            return ros_node_main.BatchingExecutor(context=node.context, pace=LOCKSTEP_PACE)
+        return ros_node_main.events_executor(node)
 
-    def make_node(_options) -> TrajectoryPublisher:
-        nodes.append(TrajectoryPublisher())
-        return nodes[0]
-
-    def make_executor(context):
-        if nodes and nodes[0].get_parameter('use_sim_time').value:
-            return ros_node_main.BatchingExecutor(context=context, pace=LOCKSTEP_PACE)
-        return ros_node_main.events_executor(context)
-
-    ros_node_main.run(NODE_NAME, make_node, parse_args, args, make_executor=make_executor)
+    ros_node_main.run(NODE_NAME, lambda _options: TrajectoryPublisher(), parse_args, args,
+                      make_executor=make_executor)
 
 
 if __name__ == '__main__':
