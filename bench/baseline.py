@@ -5,8 +5,9 @@ The platform's own floor for the real-time benches: a bare 1 kHz loop, and steal
 
 A 1 kHz ``time.sleep`` loop that does nothing else, at the controller's SCHED_FIFO priority
 when permitted, measured in the same run as the graph: the late ticks and period jitter of
-a loop with no work are the machine's (on a VM, mostly CPU time the hypervisor stole,
-which ``/proc/stat`` counts).
+a loop with no work are the machine's. On this VM they are the hypervisor's (traced by
+bench_platform.py: nothing ran on the loop's CPU while its timer was late), and
+``/proc/stat`` counts only part of that as stolen.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from __future__ import annotations
 import json
 import math
 import os
+from pathlib import Path
+import re
 import subprocess
 import sys
 
@@ -90,6 +93,50 @@ def steal_seconds() -> float:
     with open('/proc/stat', encoding='ascii') as stat:
         fields = stat.readline().split()
     return int(fields[8]) / os.sysconf('SC_CLK_TCK') if len(fields) > 8 else math.nan
+
+
+def preemption_model() -> str:
+    """
+    Return the kernel's preemption model, and where it was read.
+
+    A SCHED_FIFO thread woken while the kernel runs other code on its CPU waits, under
+    ``none`` or ``voluntary``, until that code reaches a preemption point; ``full`` and
+    ``PREEMPT_RT`` preempt it at once.
+    """
+    if Path('/sys/kernel/realtime').exists():
+        return 'PREEMPT_RT (/sys/kernel/realtime)'
+    try:
+        chosen = re.search(r'\((\w+)\)', Path('/sys/kernel/debug/sched/preempt').read_text())
+        if chosen:
+            return f'{chosen.group(1)} (/sys/kernel/debug/sched/preempt)'
+    except OSError:
+        pass
+    version = os.uname().version
+    if 'PREEMPT_DYNAMIC' in version:
+        try:
+            boot = subprocess.run(['dmesg'], capture_output=True, text=True).stdout
+        except OSError:
+            boot = ''
+        chosen = re.search(r'Dynamic Preempt: (\w+)', boot)
+        return (f'{chosen.group(1)} (PREEMPT_DYNAMIC, from the boot log)' if chosen
+                else 'unknown (PREEMPT_DYNAMIC; the boot log was not readable)')
+    for word, model in (('PREEMPT_RT', 'PREEMPT_RT'), ('PREEMPT ', 'full')):
+        if word in version + ' ':
+            return f'{model} (uname -v)'
+    return 'none or voluntary (uname -v names no preemption)'
+
+
+def platform_facts() -> dict:
+    """Return what a real-time figure of this machine depends on."""
+    return {'kernel': os.uname().release, 'kernel_version': os.uname().version,
+            'preemption': preemption_model(), 'cpus': os.cpu_count(),
+            'steal_since_boot_s': steal_seconds()}
+
+
+def describe_platform(facts: dict) -> str:
+    """Return one line about :func:`platform_facts`."""
+    return (f"kernel {facts['kernel']} ({facts['kernel_version']}), preemption: "
+            f"{facts['preemption']}, {facts['cpus']} CPUs")
 
 
 def bare_loop(seconds: float) -> dict:

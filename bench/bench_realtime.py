@@ -34,7 +34,8 @@ import tempfile
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from baseline import bare_loop, describe, grid_loop_result, start_grid_loop  # noqa: E402
+from baseline import bare_loop, describe, describe_platform  # noqa: E402
+from baseline import grid_loop_result, platform_facts, start_grid_loop  # noqa: E402
 
 from orthosis_ntsm.bag_reader import read_series  # noqa: E402
 from orthosis_ntsm.experiment import parse_param  # noqa: E402
@@ -117,6 +118,8 @@ def main() -> int:
     parser.add_argument('--param', action='append', default=[],
                         help='passed on to orthosis_experiment (e.g. controller.tick_spin:=0)')
     args = parser.parse_args()
+    platform = platform_facts()
+    print(describe_platform(platform), flush=True)
     floor = bare_loop(args.baseline) if args.baseline > 0 else None
     if floor is not None:
         print(describe(floor), flush=True)
@@ -142,7 +145,7 @@ def main() -> int:
     figures = analyse(tick, age, stamps, offset_ns)
     result = {'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
               'loadavg_1min': os.getloadavg()[0], 'params': args.param, **figures,
-              'baseline': floor, 'beside': beside,
+              'baseline': floor, 'beside': beside, 'platform': platform,
               'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,
                           'late_over_5ms': 0}}
     s = result['controller_ticks']

@@ -35,7 +35,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / 'test'))
 sys.path.insert(0, str(HERE.parent))
 
-from baseline import bare_loop, describe, steal_seconds  # noqa: E402
+from baseline import bare_loop, describe, describe_platform  # noqa: E402
+from baseline import platform_facts, steal_seconds  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from ros_helpers import children_of, cmdline, executable, rss_kib, SpunNode  # noqa: E402
 
@@ -114,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     # This process's own participant (the diagnostics listener) too: loopback, the package's
     # profile (a peer on shared memory makes the nodes push into its port).
     os.environ.update(localhost_env(os.environ))
+    platform = platform_facts()
+    print(describe_platform(platform), flush=True)
     floor = bare_loop(args.baseline) if args.baseline > 0 else None
     if floor is not None:
         print(describe(floor), flush=True)
@@ -175,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
         'late_ticks': int(diag.get('late_ticks', '-1')),
         'late_run_max': late_run_max, 'late_run_occurred': late_run_max >= LATE_RUN,
         'growth_target': GROWTH_TARGET, 'log': str(workdir), 'steal_s': steal,
-        'baseline': floor,
+        'baseline': floor, 'platform': platform,
     }
     print(f'real-time soak, {args.duration:g} s, warm-up {warmup:g} s, runner exit {code}')
     print(f'{"node":<22} | {"RSS warm [MiB]":>14} | {"RSS end [MiB]":>13} | '

@@ -1,0 +1,233 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Is this machine fit for a 1 kHz loop? Its floor, and what held the loop back in a stall.
+
+Runs a bare 1 kHz ``time.sleep`` loop (no ROS, no work; SCHED_FIFO 50 when permitted) for
+``--duration`` seconds and reports the kernel's preemption model, the periods more than
+5 ms late, the longest period and the CPU time the hypervisor reports as stolen. As root
+with tracefs, it also traces the scheduler (task switches, wake-ups, interrupts, page
+faults) and, at the first period longer than ``--stall`` ms, says what the loop's CPU did
+meanwhile: which other tasks ran and for how long, how long interrupts took, and how long
+nothing at all was traced. A stall in which the guest ran nothing else and the loop's own
+wake-up still waited is time the virtual CPU did not run (the hypervisor's), which no
+software in the guest can remove. Writes bench/results/bench_platform.json.
+
+    sudo .venv/bin/python bench/bench_platform.py [--duration 300] [--stall 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import re
+import subprocess
+import sys
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from baseline import describe_platform, platform_facts, steal_seconds  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_platform.json'
+TRACEFS = (Path('/sys/kernel/tracing'), Path('/sys/kernel/debug/tracing'))
+EVENTS = ('sched/sched_switch', 'sched/sched_wakeup', 'irq/irq_handler_entry',
+          'irq/irq_handler_exit', 'irq/softirq_entry', 'irq/softirq_exit',
+          'exceptions/page_fault_user', 'exceptions/page_fault_kernel')
+
+LOOP = '''
+import json, os, sys, time
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    fifo = True
+except OSError:
+    fifo = False
+trace = {trace!r}
+marker = open(trace + '/trace_marker', 'w') if trace else None
+end = time.monotonic() + {seconds}
+last = time.monotonic()
+periods = []
+while last < end:
+    time.sleep(0.001)
+    now = time.monotonic()
+    periods.append(now - last)
+    if marker is not None and now - last > {stall}:
+        cpu = open('/proc/self/stat').read().rsplit(')', 1)[1].split()[36]
+        marker.write(f'STALL {{os.getpid()}} {{cpu}} {{last:.6f}} {{now:.6f}}\\n')
+        marker.close()
+        open(trace + '/tracing_on', 'w').write('0')
+        marker = None
+    last = now
+print(json.dumps({{'periods': periods, 'fifo': fifo}}))
+'''
+
+LINE = re.compile(r'^\s*(?P<task>.+?)-(?P<pid>\d+)\s+\[(?P<cpu>\d+)\]\s+\S+\s+'
+                  r'(?P<t>\d+\.\d+): (?P<event>\w+): (?P<rest>.*)$')
+
+
+def tracefs() -> Path | None:
+    """Return the writable tracefs directory, or None."""
+    for path in TRACEFS:
+        try:
+            (path / 'tracing_on').write_text('0')
+            return path
+        except OSError:
+            continue
+    return None
+
+
+def set_events(trace: Path, on: bool) -> list[str]:
+    """Switch the traced events on or off; return those this kernel has."""
+    found = []
+    for event in EVENTS:
+        enable = trace / 'events' / event / 'enable'
+        if enable.exists():
+            enable.write_text('1' if on else '0')
+            found.append(event)
+    return found
+
+
+def run_loop(seconds: float, stall_s: float, trace: Path | None) -> dict:
+    """Run the bare loop; return its periods [s] and whether it ran SCHED_FIFO."""
+    code = LOOP.format(seconds=seconds, stall=stall_s, trace=str(trace) if trace else '')
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          check=True)
+    return json.loads(done.stdout)
+
+
+def attribute(text: str) -> dict | None:
+    """
+    Return what the stalled loop's CPU did during the stall, from the trace ``text``.
+
+    Keys: stall_ms, cpu, other_tasks ({name: ms on the CPU}), irq_ms, loop_page_faults,
+    sleep_to_wake_ms (from the loop's last sleep to its timer's wake-up, 1 ms when on
+    time), wake_to_run_ms (from that wake-up to its running) and silent_ms (the longest
+    stretch with no event on that CPU).
+    """
+    events = [m.groupdict() for m in map(LINE.match, text.splitlines()) if m]
+    mark = next((e for e in events if e['event'] == 'tracing_mark_write'
+                 and e['rest'].startswith('STALL')), None)
+    if mark is None:
+        return None
+    _, pid, cpu, start, end = mark['rest'].split()[:5]
+    start, end = float(start), float(end)
+    on_cpu = [e for e in events if e['cpu'].lstrip('0') == cpu.lstrip('0')
+              and start <= float(e['t']) <= end]
+    times = [start] + [float(e['t']) for e in on_cpu] + [end]
+    others: dict[str, float] = {}
+    irq_ms = 0.0
+    entered: dict[str, float] = {}
+    running, since = None, start
+    slept = wake = run = None
+    faults = 0
+    for e in on_cpu:
+        t = float(e['t'])
+        if e['event'] == 'sched_switch':
+            nxt = re.search(r'next_comm=(.+?) next_pid=(\d+)', e['rest'])
+            if running is not None and running[1] != pid:
+                others[running[0]] = others.get(running[0], 0.0) + (t - since) * 1e3
+            if f'prev_pid={pid} ' in e['rest']:
+                slept, wake, run = t, None, None
+            running, since = (nxt.group(1), nxt.group(2)), t
+            if nxt.group(2) == pid and wake is not None and run is None:
+                run = t
+        elif e['event'] == 'sched_wakeup' and f'pid={pid} ' in e['rest']:
+            wake = t
+        elif e['event'] in ('irq_handler_entry', 'softirq_entry'):
+            entered[e['event']] = t
+        elif e['event'] in ('irq_handler_exit', 'softirq_exit'):
+            began = entered.pop(e['event'].replace('exit', 'entry'), None)
+            if began is not None:
+                irq_ms += (t - began) * 1e3
+        elif e['event'].startswith('page_fault') and e['pid'] == pid:
+            faults += 1
+    if running is not None and running[1] != pid and running[1] != '0':
+        others[running[0]] = others.get(running[0], 0.0) + (end - since) * 1e3
+    return {'stall_ms': (end - start) * 1e3, 'cpu': int(cpu),
+            'other_tasks': {k: round(v, 3) for k, v in others.items()
+                            if not k.startswith('swapper')},
+            'irq_ms': round(irq_ms, 3), 'loop_page_faults': faults,
+            'sleep_to_wake_ms': (wake - slept) * 1e3 if slept is not None and wake else None,
+            'wake_to_run_ms': (run - wake) * 1e3 if wake is not None and run else None,
+            'silent_ms': max(b - a for a, b in zip(times, times[1:])) * 1e3}
+
+
+def verdict(found: dict) -> str:
+    """Return one line naming the likely holder of the CPU in a stall."""
+    busy = sum(found['other_tasks'].values()) + found['irq_ms']
+    if found['silent_ms'] >= 0.5 * found['stall_ms'] and busy < 0.2 * found['stall_ms']:
+        return ('nothing ran in the guest for most of it: the hypervisor did not run the '
+                'virtual CPU, or delivered its timer late')
+    if found['other_tasks']:
+        name = max(found['other_tasks'], key=found['other_tasks'].get)
+        return f'{name} held the CPU (non-preemptible kernel code, or a higher priority)'
+    return 'the loop itself (page faults or kernel work in its own context)'
+
+
+def main() -> int:
+    """Run the loop (traced when possible), print the figures, write the JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--duration', type=float, default=120.0)
+    parser.add_argument('--stall', type=float, default=5.0,
+                        help='a period longer than this [ms] is traced and attributed')
+    parser.add_argument('--no-trace', action='store_true')
+    parser.add_argument('--trace-out', type=Path, help='also keep the raw trace in this file')
+    args = parser.parse_args()
+    facts = platform_facts()
+    print(describe_platform(facts), flush=True)
+    trace = None if args.no_trace else tracefs()
+    found = None
+    steal = steal_seconds()
+    if trace is not None:
+        clock = (trace / 'trace_clock').read_text()
+        (trace / 'trace_clock').write_text('mono')
+        (trace / 'trace').write_text('')
+        traced = set_events(trace, True)
+        (trace / 'tracing_on').write_text('1')
+        try:
+            data = run_loop(args.duration, args.stall * 1e-3, trace)
+        finally:
+            (trace / 'tracing_on').write_text('0')
+            set_events(trace, False)
+            text = (trace / 'trace').read_text()
+            (trace / 'trace').write_text('')
+            (trace / 'trace_clock').write_text(re.search(r'\[(\w+)\]', clock).group(1))
+        found = attribute(text)
+        if args.trace_out is not None:
+            args.trace_out.write_text(text)
+    else:
+        traced = []
+        if not args.no_trace:
+            print('no writable tracefs (needs root): stalls are not attributed', flush=True)
+        data = run_loop(args.duration, args.stall * 1e-3, None)
+    steal = steal_seconds() - steal
+    periods = data['periods']
+    late = [p for p in periods if p - 1e-3 > 5e-3]
+    ordered = sorted(periods)
+    result = {'bench': 'platform', 'duration_s': args.duration, **facts,
+              'fifo': data['fifo'], 'ticks': len(periods), 'late_over_5ms': len(late),
+              'period_p99_us': ordered[int(0.99 * (len(ordered) - 1))] * 1e6,
+              'period_max_ms': ordered[-1] * 1e3, 'steal_s': steal,
+              'traced_events': traced, 'stall': found,
+              'verdict': verdict(found) if found else None}
+    scheduling = 'SCHED_FIFO 50' if data['fifo'] else 'normal scheduling'
+    print(f'bare 1 kHz loop ({scheduling}), {args.duration:g} s: {len(late)} periods > 5 ms '
+          f'late, p99 {result["period_p99_us"]:.0f} us, max {result["period_max_ms"]:.1f} '
+          f'ms; steal {steal:.2f} s')
+    if found:
+        print(f'first stall over {args.stall:g} ms: {found["stall_ms"]:.1f} ms on CPU '
+              f'{found["cpu"]}; other tasks {found["other_tasks"] or "none"}, interrupts '
+              f'{found["irq_ms"]:.2f} ms, page faults of the loop {found["loop_page_faults"]}, '
+              f'its 1 ms sleep ended after {found["sleep_to_wake_ms"] or 0:.2f} ms and it ran '
+              f'{found["wake_to_run_ms"] or 0:.2f} ms later, longest silence '
+              f'{found["silent_ms"]:.1f} ms')
+        print(f'verdict: {result["verdict"]}')
+    elif trace is not None:
+        print(f'no period over {args.stall:g} ms in {args.duration:g} s')
+    RESULTS.parent.mkdir(exist_ok=True)
+    RESULTS.write_text(json.dumps(result, indent=2) + '\n')
+    print(f'wrote {RESULTS}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
