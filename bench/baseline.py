@@ -27,6 +27,8 @@ try:
     fifo = True
 except OSError:
     fifo = False
+trace = {trace!r}
+marker = open(trace + '/trace_marker', 'w') if trace else None
 end = time.monotonic() + {seconds}
 last = time.monotonic()
 periods = []
@@ -34,9 +36,19 @@ while last < end:
     time.sleep(0.001)
     now = time.monotonic()
     periods.append(now - last)
+    if marker is not None and now - last > {stall}:
+        cpu = open('/proc/self/stat').read().rsplit(')', 1)[1].split()[36]
+        marker.write(f'STALL {{os.getpid()}} {{cpu}} {{last:.6f}} {{now:.6f}}\\n')
+        marker.close()
+        open(trace + '/tracing_on', 'w').write('0')
+        marker = None
     last = now
 print(json.dumps({{'periods': periods, 'fifo': fifo}}))
 '''
+"""
+The bare loop. Given a tracefs directory, at its first period over ``stall`` seconds it
+writes ``STALL pid cpu start end`` (CLOCK_MONOTONIC) into the trace and stops tracing.
+"""
 
 
 GRID_LOOP = '''
@@ -139,16 +151,19 @@ def describe_platform(facts: dict) -> str:
             f"{facts['preemption']}, {facts['cpus']} CPUs")
 
 
-def bare_loop(seconds: float) -> dict:
+def bare_loop(seconds: float, trace: Path | None = None, stall: float = 5e-3) -> dict:
     """
     Run the bare loop for ``seconds``; return its figures.
 
     Keys: ticks, late (period more than 5 ms over 1 ms), run_max (longest run of late
-    ticks), period_p99_us, period_error_p99_us, fifo, seconds, steal_s.
+    ticks), period_p99_us, period_error_p99_us, period_max_ms, fifo, seconds, steal_s.
+    With ``trace`` (tracefs, tracing on), the first period over ``stall`` [s] is marked
+    in the trace and ends the tracing (LOOP).
     """
     steal = steal_seconds()
-    done = subprocess.run([sys.executable, '-c', LOOP.format(seconds=seconds)],
-                          capture_output=True, text=True, check=True)
+    code = LOOP.format(seconds=seconds, trace=str(trace) if trace else '', stall=stall)
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          check=True)
     data = json.loads(done.stdout)
     periods = sorted(data['periods'])
     errors = sorted(abs(p - 1e-3) for p in data['periods'])
@@ -163,6 +178,7 @@ def bare_loop(seconds: float) -> dict:
     return {'ticks': len(periods), 'late': late, 'run_max': run_max,
             'period_p99_us': periods[p99] * 1e6 if periods else math.nan,
             'period_error_p99_us': errors[p99] * 1e6 if errors else math.nan,
+            'period_max_ms': periods[-1] * 1e3 if periods else math.nan,
             'fifo': data['fifo'], 'seconds': seconds, 'steal_s': steal_seconds() - steal}
 
 

@@ -22,43 +22,16 @@ import argparse
 import json
 from pathlib import Path
 import re
-import subprocess
 import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from baseline import describe_platform, platform_facts, steal_seconds  # noqa: E402
+from baseline import bare_loop, describe, describe_platform, platform_facts  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_platform.json'
 TRACEFS = (Path('/sys/kernel/tracing'), Path('/sys/kernel/debug/tracing'))
 EVENTS = ('sched/sched_switch', 'sched/sched_wakeup', 'irq/irq_handler_entry',
           'irq/irq_handler_exit', 'irq/softirq_entry', 'irq/softirq_exit',
           'exceptions/page_fault_user', 'exceptions/page_fault_kernel')
-
-LOOP = '''
-import json, os, sys, time
-try:
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-    fifo = True
-except OSError:
-    fifo = False
-trace = {trace!r}
-marker = open(trace + '/trace_marker', 'w') if trace else None
-end = time.monotonic() + {seconds}
-last = time.monotonic()
-periods = []
-while last < end:
-    time.sleep(0.001)
-    now = time.monotonic()
-    periods.append(now - last)
-    if marker is not None and now - last > {stall}:
-        cpu = open('/proc/self/stat').read().rsplit(')', 1)[1].split()[36]
-        marker.write(f'STALL {{os.getpid()}} {{cpu}} {{last:.6f}} {{now:.6f}}\\n')
-        marker.close()
-        open(trace + '/tracing_on', 'w').write('0')
-        marker = None
-    last = now
-print(json.dumps({{'periods': periods, 'fifo': fifo}}))
-'''
 
 LINE = re.compile(r'^\s*(?P<task>.+?)-(?P<pid>\d+)\s+\[(?P<cpu>\d+)\]\s+\S+\s+'
                   r'(?P<t>\d+\.\d+): (?P<event>\w+): (?P<rest>.*)$')
@@ -84,14 +57,6 @@ def set_events(trace: Path, on: bool) -> list[str]:
             enable.write_text('1' if on else '0')
             found.append(event)
     return found
-
-
-def run_loop(seconds: float, stall_s: float, trace: Path | None) -> dict:
-    """Run the bare loop; return its periods [s] and whether it ran SCHED_FIFO."""
-    code = LOOP.format(seconds=seconds, stall=stall_s, trace=str(trace) if trace else '')
-    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                          check=True)
-    return json.loads(done.stdout)
 
 
 def attribute(text: str) -> dict | None:
@@ -176,7 +141,7 @@ def main() -> int:
     print(describe_platform(facts), flush=True)
     trace = None if args.no_trace else tracefs()
     found = None
-    steal = steal_seconds()
+    traced: list[str] = []
     if trace is not None:
         clock = (trace / 'trace_clock').read_text()
         (trace / 'trace_clock').write_text('mono')
@@ -184,7 +149,7 @@ def main() -> int:
         traced = set_events(trace, True)
         (trace / 'tracing_on').write_text('1')
         try:
-            data = run_loop(args.duration, args.stall * 1e-3, trace)
+            floor = bare_loop(args.duration, trace, args.stall * 1e-3)
         finally:
             (trace / 'tracing_on').write_text('0')
             set_events(trace, False)
@@ -195,24 +160,12 @@ def main() -> int:
         if args.trace_out is not None:
             args.trace_out.write_text(text)
     else:
-        traced = []
         if not args.no_trace:
             print('no writable tracefs (needs root): stalls are not attributed', flush=True)
-        data = run_loop(args.duration, args.stall * 1e-3, None)
-    steal = steal_seconds() - steal
-    periods = data['periods']
-    late = [p for p in periods if p - 1e-3 > 5e-3]
-    ordered = sorted(periods)
-    result = {'bench': 'platform', 'duration_s': args.duration, **facts,
-              'fifo': data['fifo'], 'ticks': len(periods), 'late_over_5ms': len(late),
-              'period_p99_us': ordered[int(0.99 * (len(ordered) - 1))] * 1e6,
-              'period_max_ms': ordered[-1] * 1e3, 'steal_s': steal,
-              'traced_events': traced, 'stall': found,
-              'verdict': verdict(found) if found else None}
-    scheduling = 'SCHED_FIFO 50' if data['fifo'] else 'normal scheduling'
-    print(f'bare 1 kHz loop ({scheduling}), {args.duration:g} s: {len(late)} periods > 5 ms '
-          f'late, p99 {result["period_p99_us"]:.0f} us, max {result["period_max_ms"]:.1f} '
-          f'ms; steal {steal:.2f} s')
+        floor = bare_loop(args.duration)
+    result = {'bench': 'platform', **facts, **floor, 'traced_events': traced,
+              'stall': found, 'verdict': verdict(found) if found else None}
+    print(f'{describe(floor)}, longest period {floor["period_max_ms"]:.1f} ms')
     if found:
         print(f'first stall over {args.stall:g} ms: {found["stall_ms"]:.1f} ms on CPU '
               f'{found["cpu"]}; other tasks {found["other_tasks"] or "none"}, interrupts '
