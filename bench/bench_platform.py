@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 import re
 import sys
@@ -39,13 +40,8 @@ LINE = re.compile(r'^\s*(?P<task>.+?)-(?P<pid>\d+)\s+\[(?P<cpu>\d+)\]\s+\S+\s+'
 
 def tracefs() -> Path | None:
     """Return the writable tracefs directory, or None."""
-    for path in TRACEFS:
-        try:
-            (path / 'tracing_on').write_text('0')
-            return path
-        except OSError:
-            continue
-    return None
+    return next((path for path in TRACEFS
+                 if os.access(path / 'tracing_on', os.W_OK)), None)
 
 
 def set_events(trace: Path, on: bool) -> list[str]:
