@@ -151,14 +151,16 @@ def describe_platform(facts: dict) -> str:
             f"{facts['preemption']}, {facts['cpus']} CPUs")
 
 
-def bare_loop(seconds: float, trace: Path | None = None, stall: float = 5e-3) -> dict:
+def bare_loop(seconds: float, trace: Path | None = None, stall: float = 5e-3,
+              keep_periods: bool = False) -> dict:
     """
     Run the bare loop for ``seconds``; return its figures.
 
     Keys: ticks, late (period more than 5 ms over 1 ms), run_max (longest run of late
-    ticks), period_p99_us, period_error_p99_us, period_max_ms, fifo, seconds, steal_s.
-    With ``trace`` (tracefs, tracing on), the first period over ``stall`` [s] is marked
-    in the trace and ends the tracing (LOOP).
+    ticks), period_p99_us, period_error_p99_us, period_max_ms, fifo, seconds, steal_s,
+    and with ``keep_periods`` the periods [s] themselves. With ``trace`` (tracefs, tracing
+    on), the first period over ``stall`` [s] is marked in the trace and ends the tracing
+    (LOOP).
     """
     steal = steal_seconds()
     code = LOOP.format(seconds=seconds, trace=str(trace) if trace else '', stall=stall)
@@ -179,7 +181,8 @@ def bare_loop(seconds: float, trace: Path | None = None, stall: float = 5e-3) ->
             'period_p99_us': periods[p99] * 1e6 if periods else math.nan,
             'period_error_p99_us': errors[p99] * 1e6 if errors else math.nan,
             'period_max_ms': periods[-1] * 1e3 if periods else math.nan,
-            'fifo': data['fifo'], 'seconds': seconds, 'steal_s': steal_seconds() - steal}
+            'fifo': data['fifo'], 'seconds': seconds, 'steal_s': steal_seconds() - steal,
+            **({'periods': data['periods']} if keep_periods else {})}
 
 
 def describe(floor: dict) -> str:

@@ -11,7 +11,8 @@ faults) and, at the first period longer than ``--stall`` ms, says what the loop'
 meanwhile: which other tasks ran and for how long, how long interrupts took, and how long
 nothing at all was traced. A stall in which the guest ran nothing else and the loop's own
 wake-up still waited is time the virtual CPU did not run (the hypervisor's), which no
-software in the guest can remove. Writes bench/results/bench_platform.json.
+software in the guest can remove. Writes bench/results/bench_platform.json and a figure
+of the periods over the run (bench_platform.png; README: doc/figures/platform_periods.png).
 
     sudo .venv/bin/python bench/bench_platform.py [--duration 300] [--stall 5]
 """
@@ -27,6 +28,8 @@ import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe, describe_platform, platform_facts  # noqa: E402
+
+from orthosis_ntsm.plots import loop_periods  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_platform.json'
 TRACEFS = (Path('/sys/kernel/tracing'), Path('/sys/kernel/debug/tracing'))
@@ -145,7 +148,7 @@ def main() -> int:
         traced = set_events(trace, True)
         (trace / 'tracing_on').write_text('1')
         try:
-            floor = bare_loop(args.duration, trace, args.stall * 1e-3)
+            floor = bare_loop(args.duration, trace, args.stall * 1e-3, keep_periods=True)
         finally:
             (trace / 'tracing_on').write_text('0')
             set_events(trace, False)
@@ -158,7 +161,10 @@ def main() -> int:
     else:
         if not args.no_trace:
             print('no writable tracefs (needs root): stalls are not attributed', flush=True)
-        floor = bare_loop(args.duration)
+        floor = bare_loop(args.duration, keep_periods=True)
+    periods = floor.pop('periods')
+    figure = loop_periods(RESULTS.with_suffix('.png'), periods,
+                          title=f'bare 1 kHz loop, {describe_platform(facts)}')
     result = {'bench': 'platform', **facts, **floor, 'traced_events': traced,
               'stall': found, 'verdict': verdict(found) if found else None}
     print(f'{describe(floor)}, longest period {floor["period_max_ms"]:.1f} ms')
@@ -174,7 +180,7 @@ def main() -> int:
         print(f'no period over {args.stall:g} ms in {args.duration:g} s')
     RESULTS.parent.mkdir(exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + '\n')
-    print(f'wrote {RESULTS}')
+    print(f'wrote {RESULTS} and {figure}')
     return 0
 
 

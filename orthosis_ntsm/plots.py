@@ -223,3 +223,22 @@ def tick_timing(path: Path, lateness_us, period_error_us, latency_us,
     fig.suptitle('real time, 1 kHz (the last bin of each panel holds everything beyond it)',
                  fontsize=9)
     return _save(fig, path)
+
+
+def loop_periods(path: Path, periods_s, late_s: float = 6e-3, title: str = '') -> Path:
+    """Plot a 1 kHz loop's periods over its run, log scale, with the 'more than 5 ms late' line."""
+    periods_ms = np.asarray(periods_s, dtype=float) * 1e3
+    t = np.cumsum(periods_ms) / 1e3
+    late = periods_ms > late_s * 1e3
+    fig, ax = plt.subplots(figsize=(10, 3.4))
+    ax.plot(t[~late], periods_ms[~late], '.', ms=1.5, color='#1f77b4', label='period')
+    ax.plot(t[late], periods_ms[late], 'o', ms=4, color='#d62728',
+            label=f'more than {late_s * 1e3 - 1:g} ms late: {int(late.sum())}')
+    ax.axhline(late_s * 1e3, color='#d62728', ls='--', lw=1)
+    ax.set_yscale('log')
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('period [ms]')
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc='upper left', fontsize=8)
+    ax.grid(alpha=0.3, which='both')
+    return _save(fig, path)

@@ -4,7 +4,7 @@
 
 import numpy as np
 
-from orthosis_ntsm.plots import tick_timing
+from orthosis_ntsm.plots import loop_periods, tick_timing
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 
@@ -21,4 +21,11 @@ def test_tick_timing_without_latency_still_draws(tmp_path):
     # A bag from before controller_state had state_age: no latency values, a NaN or two.
     path = tick_timing(tmp_path / 'ticks.png', np.array([1.0, 2.0, np.nan]),
                        np.array([0.5]), np.array([]), 100.0, 1000.0)
+    assert path.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_loop_periods_writes_a_png(tmp_path):
+    periods = np.full(5000, 1e-3)
+    periods[[100, 2000]] = (7e-3, 40e-3)
+    path = loop_periods(tmp_path / 'periods.png', periods, title='two stalls')
     assert path.read_bytes()[:8] == PNG_MAGIC
