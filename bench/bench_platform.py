@@ -123,7 +123,8 @@ def verdict(found: dict) -> str:
                 'virtual CPU, or delivered its timer late')
     if found['other_tasks']:
         name = max(found['other_tasks'], key=found['other_tasks'].get)
-        return f'{name} held the CPU (non-preemptible kernel code, or a higher priority)'
+        return (f'{name} was on the CPU: kernel code that did not yield, a higher priority, '
+                'or a pause of the virtual CPU while it was current (the trace cannot tell)')
     return 'the loop itself (page faults or kernel work in its own context)'
 
 

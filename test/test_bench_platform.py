@@ -46,7 +46,7 @@ def test_a_task_that_held_the_cpu_is_named():
     found = attribute(HEAD + SLEEP + kworker_in + wake_early + kworker_out + MARK)
     assert abs(found['other_tasks']['kworker/0:1'] - 4.63) < 1e-2
     assert abs(found['wake_to_run_ms'] - 3.93) < 1e-2
-    assert verdict(found).startswith('kworker/0:1 held the CPU')
+    assert verdict(found).startswith('kworker/0:1 was on the CPU')
 
 
 def test_a_trace_without_a_stall_marker_attributes_nothing():
