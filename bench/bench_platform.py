@@ -21,41 +21,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 import re
 import sys
+import tempfile
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe, describe_platform, platform_facts  # noqa: E402
+from tracing import parse, Trace, tracefs  # noqa: E402
 
 from orthosis_ntsm.plots import loop_periods  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_platform.json'
-TRACEFS = (Path('/sys/kernel/tracing'), Path('/sys/kernel/debug/tracing'))
-EVENTS = ('sched/sched_switch', 'sched/sched_wakeup', 'irq/irq_handler_entry',
-          'irq/irq_handler_exit', 'irq/softirq_entry', 'irq/softirq_exit',
-          'exceptions/page_fault_user', 'exceptions/page_fault_kernel')
-
-LINE = re.compile(r'^\s*(?P<task>.+?)-(?P<pid>\d+)\s+\[(?P<cpu>\d+)\]\s+\S+\s+'
-                  r'(?P<t>\d+\.\d+): (?P<event>\w+): (?P<rest>.*)$')
-
-
-def tracefs() -> Path | None:
-    """Return the writable tracefs directory, or None."""
-    return next((path for path in TRACEFS
-                 if os.access(path / 'tracing_on', os.W_OK)), None)
-
-
-def set_events(trace: Path, on: bool) -> list[str]:
-    """Switch the traced events on or off; return those this kernel has."""
-    found = []
-    for event in EVENTS:
-        enable = trace / 'events' / event / 'enable'
-        if enable.exists():
-            enable.write_text('1' if on else '0')
-            found.append(event)
-    return found
 
 
 def attribute(text: str) -> dict | None:
@@ -67,16 +44,15 @@ def attribute(text: str) -> dict | None:
     time), wake_to_run_ms (from that wake-up to its running) and silent_ms (the longest
     stretch with no event on that CPU).
     """
-    events = [m.groupdict() for m in map(LINE.match, text.splitlines()) if m]
+    events = list(parse(text.splitlines()))
     mark = next((e for e in events if e['event'] == 'tracing_mark_write'
                  and e['rest'].startswith('STALL')), None)
     if mark is None:
         return None
     _, pid, cpu, start, end = mark['rest'].split()[:5]
-    start, end = float(start), float(end)
-    on_cpu = [e for e in events if e['cpu'].lstrip('0') == cpu.lstrip('0')
-              and start <= float(e['t']) <= end]
-    times = [start] + [float(e['t']) for e in on_cpu] + [end]
+    cpu, start, end = int(cpu), float(start), float(end)
+    on_cpu = [e for e in events if e['cpu'] == cpu and start <= e['t'] <= end]
+    times = [start] + [e['t'] for e in on_cpu] + [end]
     others: dict[str, float] = {}
     irq_ms = 0.0
     entered: dict[str, float] = {}
@@ -84,7 +60,7 @@ def attribute(text: str) -> dict | None:
     slept = wake = run = None
     faults = 0
     for e in on_cpu:
-        t = float(e['t'])
+        t = e['t']
         if e['event'] == 'sched_switch':
             nxt = re.search(r'next_comm=(.+?) next_pid=(\d+)', e['rest'])
             if running is not None and running[1] != pid:
@@ -106,7 +82,7 @@ def attribute(text: str) -> dict | None:
             faults += 1
     if running is not None and running[1] != pid and running[1] != '0':
         others[running[0]] = others.get(running[0], 0.0) + (end - since) * 1e3
-    return {'stall_ms': (end - start) * 1e3, 'cpu': int(cpu),
+    return {'stall_ms': (end - start) * 1e3, 'cpu': cpu,
             'other_tasks': {k: round(v, 3) for k, v in others.items()
                             if not k.startswith('swapper')},
             'irq_ms': round(irq_ms, 3), 'loop_page_faults': faults,
@@ -139,26 +115,16 @@ def main() -> int:
     args = parser.parse_args()
     facts = platform_facts()
     print(describe_platform(facts), flush=True)
-    trace = None if args.no_trace else tracefs()
+    root = None if args.no_trace else tracefs()
     found = None
     traced: list[str] = []
-    if trace is not None:
-        clock = (trace / 'trace_clock').read_text()
-        (trace / 'trace_clock').write_text('mono')
-        (trace / 'trace').write_text('')
-        traced = set_events(trace, True)
-        (trace / 'tracing_on').write_text('1')
-        try:
-            floor = bare_loop(args.duration, trace, args.stall * 1e-3, keep_periods=True)
-        finally:
-            (trace / 'tracing_on').write_text('0')
-            set_events(trace, False)
-            text = (trace / 'trace').read_text()
-            (trace / 'trace').write_text('')
-            (trace / 'trace_clock').write_text(re.search(r'\[(\w+)\]', clock).group(1))
-        found = attribute(text)
-        if args.trace_out is not None:
-            args.trace_out.write_text(text)
+    if root is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = args.trace_out or Path(tmp) / 'trace'
+            with Trace(root, out) as trace:
+                floor = bare_loop(args.duration, root, args.stall * 1e-3, keep_periods=True)
+            traced = trace.events
+            found = attribute(out.read_text(errors='replace'))
     else:
         if not args.no_trace:
             print('no writable tracefs (needs root): stalls are not attributed', flush=True)
@@ -177,7 +143,7 @@ def main() -> int:
               f'{found["wake_to_run_ms"] or 0:.2f} ms later, longest silence '
               f'{found["silent_ms"]:.1f} ms')
         print(f'verdict: {result["verdict"]}')
-    elif trace is not None:
+    elif root is not None:
         print(f'no period over {args.stall:g} ms in {args.duration:g} s')
     RESULTS.parent.mkdir(exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + '\n')

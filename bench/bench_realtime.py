@@ -20,22 +20,29 @@ cores that observer waited behind the real-time nodes, and its figures (p99 |err
 1.0-1.6 ms against 0.14-0.3 ms in the controller, same runs) measured its own delays.
 Targets (issue 3): p99 period error <= 100 us, p99 latency <= 1 ms, no tick > 5 ms late.
 Writes bench/results/bench_realtime.json and a figure of the three distributions
-(bench_realtime.png; README shows one as doc/figures/realtime_ticks.png).
+(bench_realtime.png; README shows one as doc/figures/realtime_ticks.png). With ``--trace``
+(root) the scheduler is traced during the run, and for each tick more than 5 ms late it
+prints how many events the CPUs logged in that period (and in as long before), the
+longest stretch with no event on any CPU, and the task that stayed current longest on
+each CPU (bench/tracing.py).
 """
 
 import argparse
+from contextlib import nullcontext
 import json
 import os
 from pathlib import Path
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe, describe_platform  # noqa: E402
 from baseline import grid_loop_result, platform_facts, start_grid_loop  # noqa: E402
+from tracing import in_windows, Trace, tracefs, window  # noqa: E402
 
 from orthosis_ntsm.bag_reader import read_series  # noqa: E402
 from orthosis_ntsm.experiment import parse_param  # noqa: E402
@@ -47,6 +54,8 @@ RESULTS = Path(__file__).resolve().parent / 'results'
 PERIOD_NS = 1_000_000
 LATE_NS = 5_000_000
 WARM_UP = 1.0
+TRACE_BUFFER_KB = 262144
+"""Trace buffer per CPU with --trace: about 60 s of the graph's events."""
 
 
 def period_stats(times_ns: np.ndarray) -> dict:
@@ -105,6 +114,23 @@ def analyse(tick: np.ndarray, age: np.ndarray, stamps: np.ndarray, offset_ns: in
     }
 
 
+def late_tick_windows(trace: Path, tick: np.ndarray, wall_minus_mono: float) -> list[dict]:
+    """
+    Return, for each tick more than 5 ms late, what the trace shows in its period.
+
+    Each: at_s (since the first tick), period_ms, the :func:`tracing.window` figures, and
+    events_before (events in as long a stretch just before, for scale).
+    """
+    late = np.flatnonzero(np.diff(tick) - PERIOD_NS > LATE_NS)
+    spans = [((tick[i] / 1e9 - wall_minus_mono), (tick[i + 1] / 1e9 - wall_minus_mono))
+             for i in late]
+    before = [(2 * a - b, a) for a, b in spans]
+    found = in_windows(trace, spans + before)
+    return [{'at_s': (tick[i] - tick[0]) / 1e9, 'period_ms': (b - a) * 1e3,
+             **window(events, a, b), 'events_before': len(found[len(spans) + k])}
+            for k, (i, (a, b), events) in enumerate(zip(late, spans, found))]
+
+
 def main() -> int:
     """Run the bench, print the figures and write bench/results/bench_realtime.json."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -117,7 +143,14 @@ def main() -> int:
                              'as the platform floor under the same load (it adds that load)')
     parser.add_argument('--param', action='append', default=[],
                         help='passed on to orthosis_experiment (e.g. controller.tick_spin:=0)')
+    parser.add_argument('--trace', action='store_true',
+                        help='trace the scheduler during the run (root, tracefs) and say what '
+                             'the CPUs did during each tick more than 5 ms late')
     args = parser.parse_args()
+    root = tracefs() if args.trace else None
+    if args.trace and root is None:
+        print('error: --trace needs root and a writable tracefs', file=sys.stderr)
+        return 2
     platform = platform_facts()
     print(describe_platform(platform), flush=True)
     floor = bare_loop(args.baseline) if args.baseline > 0 else None
@@ -131,7 +164,10 @@ def main() -> int:
         for param in args.param:
             cmd += ['--param', param]
         beside = start_grid_loop(args.duration) if args.beside else None
-        done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        wall_minus_mono = time.time() - time.monotonic()
+        trace_path = Path(tmp) / 'trace'
+        with Trace(root, trace_path, TRACE_BUFFER_KB) if root else nullcontext():
+            done = subprocess.run(cmd, env=env, capture_output=True, text=True)
         beside = grid_loop_result(beside) if beside is not None else None
         if done.returncode != 0:
             print(done.stdout + done.stderr, file=sys.stderr)
@@ -142,10 +178,13 @@ def main() -> int:
                 offset = float(value)
         offset_ns = round(offset * 1e9)
         tick, age, stamps = tick_series(Path(tmp) / 'run' / 'bag')
+        traced = (late_tick_windows(trace_path, tick, wall_minus_mono)
+                  if root is not None else None)
     figures = analyse(tick, age, stamps, offset_ns)
     result = {'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
               'loadavg_1min': os.getloadavg()[0], 'params': args.param, **figures,
               'baseline': floor, 'beside': beside, 'platform': platform,
+              'late_ticks_traced': traced,
               'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,
                           'late_over_5ms': 0}}
     s = result['controller_ticks']
@@ -167,6 +206,13 @@ def main() -> int:
         print(f'bare loop beside the graph: late p50 {beside["late_p50_us"]:.0f} us, p99 '
               f'{beside["late_p99_us"]:.0f} us, p99.9 {beside["late_p99.9_us"]:.0f} us, '
               f'{100 * beside["over_100us_fraction"]:.2f} % of ticks > 100 us late')
+    for late in traced or ():
+        cpus = '; '.join(f'CPU {cpu}: {c["events"]} events, {c["longest_current"][0]} '
+                         f'current {c["longest_current"][1]:.1f} ms'
+                         for cpu, c in late['cpus'].items())
+        print(f'late tick at {late["at_s"]:.3f} s, period {late["period_ms"]:.2f} ms: '
+              f'{late["events"]} events ({late["events_before"]} in as long before), '
+              f'no event on any CPU for {late["silent_ms"]:.1f} ms; {cpus}')
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / 'bench_realtime.json').write_text(json.dumps(result, indent=2) + '\n')
     figure = tick_timing(RESULTS / 'bench_realtime.png', lateness_us(tick, offset_ns),

@@ -1,12 +1,13 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""bench_platform's stall attribution, on trace excerpts of the shape ftrace writes."""
+"""The benches' stall attribution (bench_platform, tracing), on excerpts of ftrace's shape."""
 
 from pathlib import Path
 import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 from bench_platform import attribute, verdict  # noqa: E402
+import tracing  # noqa: E402
 
 HEAD = '# tracer: nop\n#\n'
 SLEEP = ('          python-26336   [000] d..2. 45249.513159: sched_switch: prev_comm=python '
@@ -51,3 +52,26 @@ def test_a_task_that_held_the_cpu_is_named():
 
 def test_a_trace_without_a_stall_marker_attributes_nothing():
     assert attribute(HEAD + SLEEP + WAKE + RUN) is None
+
+
+def test_a_window_names_the_task_current_longest_on_each_cpu():
+    # CPU 0 idle through the window but for one switch; CPU 1 runs the recorder for 4 ms
+    # while nothing happens anywhere for 3.5 ms (the shape of session 6's late ticks).
+    lines = [
+        '          <idle>-0       [000] d..2. 100.000500: sched_switch: prev_comm=swapper/0 '
+        'prev_pid=0 prev_prio=120 prev_state=R ==> next_comm=sim next_pid=5 next_prio=49',
+        '             sim-5       [000] d..2. 100.000600: sched_switch: prev_comm=sim '
+        'prev_pid=5 prev_prio=49 prev_state=S ==> next_comm=swapper/0 next_pid=0 '
+        'next_prio=120',
+        '             rec-8       [001] d..2. 100.001000: sched_switch: prev_comm=rec '
+        'prev_pid=8 prev_prio=120 prev_state=S ==> next_comm=bag_recorder next_pid=9 '
+        'next_prio=120',
+        '    bag_recorder-9       [001] dNh3. 100.004500: sched_wakeup: comm=ctl pid=7 '
+        'prio=49 target_cpu=001',
+    ]
+    events = list(tracing.parse(lines))
+    found = tracing.window(events, 100.0, 100.006)
+    assert found['events'] == 4
+    assert abs(found['silent_ms'] - 3.5) < 1e-6
+    assert found['cpus'][0]['longest_current'] == ('idle', 5.4)
+    assert found['cpus'][1]['longest_current'] == ('bag_recorder', 5.0)
