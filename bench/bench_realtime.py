@@ -143,6 +143,8 @@ def main() -> int:
                              'as the platform floor under the same load (it adds that load)')
     parser.add_argument('--param', action='append', default=[],
                         help='passed on to orthosis_experiment (e.g. controller.tick_spin:=0)')
+    parser.add_argument('--cpu-affinity', action='append', default=[], metavar='NODE:CPUS',
+                        help='passed on to orthosis_experiment (e.g. controller:1)')
     parser.add_argument('--trace', action='store_true',
                         help='trace the scheduler during the run (root, tracefs) and say what '
                              'the CPUs did during each tick more than 5 ms late')
@@ -163,6 +165,8 @@ def main() -> int:
                str(Path(tmp) / 'run'), '--domain-id', str(args.domain_id)]
         for param in args.param:
             cmd += ['--param', param]
+        for affinity in args.cpu_affinity:
+            cmd += ['--cpu-affinity', affinity]
         beside = start_grid_loop(args.duration) if args.beside else None
         wall_minus_mono = time.time() - time.monotonic()
         trace_path = Path(tmp) / 'trace'
@@ -182,7 +186,8 @@ def main() -> int:
                   if root is not None else None)
     figures = analyse(tick, age, stamps, offset_ns)
     result = {'bench': 'realtime', 'duration_s': args.duration, 'cpus': os.cpu_count(),
-              'loadavg_1min': os.getloadavg()[0], 'params': args.param, **figures,
+              'loadavg_1min': os.getloadavg()[0], 'params': args.param,
+              'cpu_affinity': args.cpu_affinity, **figures,
               'baseline': floor, 'beside': beside, 'platform': platform,
               'late_ticks_traced': traced,
               'targets': {'period_error_p99_us': 100.0, 'latency_p99_us': 1000.0,

@@ -30,6 +30,8 @@ from orthosis_ntsm import runner_manifest
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import LAWS
 from orthosis_ntsm.ros_env import localhost_env
+from orthosis_ntsm.ros_env import CPU_AFFINITY_VARIABLE
+from orthosis_ntsm.ros_env import parse_cpu_list
 from orthosis_ntsm.ros_env import RT_PRIORITY_VARIABLE
 from orthosis_ntsm.runner_procs import NodeSpec
 
@@ -174,9 +176,26 @@ def parse_param(text: str) -> tuple[str, str, str]:
     node, dot, bare = name.rpartition('.')
     if not dot:
         return 'controller', name, value
+    return node_key(node, text), bare, value
+
+
+def parse_affinity(text: str) -> tuple[str, str]:
+    """Parse ``node:cpus`` (``controller:1``, ``sim:2-3``) into (node key, CPU list)."""
+    node, found, cpus = text.partition(':')
+    if not found or not node or not cpus:
+        raise argparse.ArgumentTypeError(f'expected node:cpus, got {text!r}')
+    try:
+        parse_cpu_list(cpus)
+    except OrthosisError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return node_key(node, text), cpus
+
+
+def node_key(node: str, text: str) -> str:
+    """Return the key of ``node`` (a key or a node name) named in ``text``."""
     for key, (exe, _module) in NODE_KEYS.items():
         if node in (key, exe):
-            return key, bare, value
+            return key
     raise argparse.ArgumentTypeError(
         f'unknown node {node!r} in {text!r}; use one of {", ".join(NODE_KEYS)}')
 
@@ -201,6 +220,11 @@ def build_parser() -> argparse.ArgumentParser:
                              'lock-step also of the trajectory publisher) '
                              f'(default {DEFAULT_RT_PRIORITY}, as ros2_control; 0 = normal '
                              'scheduling; without the permission the nodes say so and run on)')
+    parser.add_argument('--cpu-affinity', action='append', default=[], type=parse_affinity,
+                        metavar='NODE:CPUS',
+                        help='CPUs a node runs on (repeatable; e.g. controller:1 or sim:2-3), '
+                             'as ros2_control\'s cpu_affinity: for cores kept free of other '
+                             'work (isolcpus)')
     parser.add_argument('--controller', choices=LAWS, default='ntsm', help='control law')
     parser.add_argument('--param', action='append', default=[], type=parse_param,
                         metavar='[NODE.]NAME:=VALUE',
@@ -238,6 +262,7 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
     """
     sim_time = args.mode == 'lockstep'
     common = {'use_sim_time': 'true' if sim_time else 'false'}
+    affinity = dict(getattr(args, 'cpu_affinity', None) or [])
     ref = scenario.reference
     ticks = {key: {name: repr(value) for name, value in timing.items()}
              for key, timing in REALTIME_TICKS.items()}
@@ -272,6 +297,8 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
             ros_args += ['-p', f'{name}:={value}']
         env = ({RT_PRIORITY_VARIABLE: str(args.rt_priority)}
                if key in RT_NODES[args.mode] and args.rt_priority > 0 else {})
+        if key in affinity:
+            env[CPU_AFFINITY_VARIABLE] = affinity[key]
         specs.append(NodeSpec(key, exe, module, ros_args, env))
     return specs
 

@@ -87,6 +87,47 @@ def request_rt_priority(environ: Mapping[str, str]) -> tuple[bool, str] | None:
     return True, f'running with SCHED_FIFO priority {priority}'
 
 
+CPU_AFFINITY_VARIABLE = 'ORTHOSIS_CPU_AFFINITY'
+"""
+Environment variable: the CPUs every thread of the node's process may run on (``2``,
+``2,3`` or ``2-3``), as ros2_control's ``cpu_affinity``: for a loop on cores kept free of
+other work (``isolcpus``). Read before rclpy starts, so the middleware's threads inherit
+it. Unset: any CPU.
+"""
+
+
+def parse_cpu_list(text: str) -> set[int]:
+    """Return the CPUs of a list like ``0,2-3``; raise OrthosisError naming a bad one."""
+    cpus: set[int] = set()
+    for part in text.split(','):
+        low, dash, high = part.strip().partition('-')
+        try:
+            first = int(low)
+            last = int(high) if dash else first
+        except ValueError:
+            first, last = -1, -2
+        if not 0 <= first <= last:
+            raise OrthosisError(f'{CPU_AFFINITY_VARIABLE}={text!r}: {part.strip()!r} is not '
+                                'a CPU number or range (use e.g. 2, 2,3 or 2-3)')
+        cpus.update(range(first, last + 1))
+    return cpus
+
+
+def request_cpu_affinity(environ: Mapping[str, str]) -> tuple[bool, str] | None:
+    """Apply ``ORTHOSIS_CPU_AFFINITY`` to this process; return (True, what), None if unset."""
+    text = environ.get(CPU_AFFINITY_VARIABLE, '').strip()
+    if not text:
+        return None
+    cpus = parse_cpu_list(text)
+    allowed = sorted(os.sched_getaffinity(0))
+    try:
+        os.sched_setaffinity(0, cpus)
+    except OSError as exc:
+        raise OrthosisError(f'{CPU_AFFINITY_VARIABLE}={text!r}: {exc.strerror} (this '
+                            f'process may run on CPUs {allowed})') from None
+    return True, f'running on CPUs {sorted(os.sched_getaffinity(0))}'
+
+
 MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4
 """mlockall(2) flags: the mappings of now and of later, each page locked once touched."""
 

@@ -40,6 +40,7 @@ from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.params import ParamSpec
 from orthosis_ntsm.ros_env import lock_memory
 from orthosis_ntsm.ros_env import node_profile
+from orthosis_ntsm.ros_env import request_cpu_affinity
 from orthosis_ntsm.ros_env import request_rt_priority
 
 FLUSH_TIMEOUT = 1.0
@@ -149,13 +150,16 @@ def run(name: str, make_node: Callable[[object], Node],
     argv = list(sys.argv if args is None else args)
     options = parse_args(remove_ros_args(argv)[1:])
     try:
+        affinity = request_cpu_affinity(os.environ)
         scheduling = request_rt_priority(os.environ)
     except OrthosisError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
     # (ok, what) to log once the node exists. A real-time node also keeps its pages in
     # RAM, locked before rclpy maps its own.
-    notes = [] if scheduling is None else [scheduling, lock_memory()]
+    notes = [] if affinity is None else [affinity]
+    if scheduling is not None:
+        notes += [scheduling, lock_memory()]
     profile_warning = node_profile(os.environ)
     if profile_warning is not None:
         notes.append((False, profile_warning))

@@ -58,17 +58,45 @@ def test_rt_priority_goes_to_the_loop_nodes_of_the_mode(tmp_path, mode, loop):
     assert set(prioritised('--rt-priority', '0').values()) == {None}
 
 
+def test_cpu_affinity_goes_to_the_named_nodes_only(tmp_path):
+    from orthosis_ntsm.experiment import build_parser, node_specs
+    from orthosis_sim.scenario import load_scenario
+
+    args = build_parser().parse_args(
+        ['--scenario', 'dummy', '--mode', 'realtime', '--out', str(tmp_path),
+         '--cpu-affinity', 'controller:1', '--cpu-affinity', 'orthosis_sim:0-1'])
+    specs = node_specs(args, load_scenario('dummy'), 1.0)
+    assert {spec.key: spec.env.get('ORTHOSIS_CPU_AFFINITY') for spec in specs} == {
+        'recorder': None, 'sim': '0-1', 'controller': '1', 'trajectory': None}
+
+
+@pytest.mark.parametrize('text,fault', [('controller', 'expected node:cpus'),
+                                        ('pump:1', "unknown node 'pump'"),
+                                        ('sim:1-', "'1-' is not a CPU")])
+def test_a_bad_cpu_affinity_is_refused_naming_the_fault(text, fault, capsys):
+    from orthosis_ntsm.experiment import build_parser
+
+    with pytest.raises(SystemExit) as stop:
+        build_parser().parse_args(['--out', 'x', '--cpu-affinity', text])
+    assert stop.value.code == 2 and fault in capsys.readouterr().err
+
+
 def test_short_lockstep_run_leaves_bag_and_manifest(tmp_path, ros_env):
     from orthosis_ntsm.bag_reader import bag_info
 
     out = tmp_path / 'run'
-    done = subprocess.run(runner(out, ros_env, '--duration', '2'), env=ros_env,
+    cpu = max(os.sched_getaffinity(0))
+    done = subprocess.run(runner(out, ros_env, '--duration', '2', '--cpu-affinity',
+                                 f'recorder:{cpu}'), env=ros_env,
                           capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert done.returncode == 0, done.stdout + done.stderr
     assert 'metrics:' in done.stdout and 't = 1 s / 2 s' in done.stdout
     manifest = json.loads((out / 'manifest.json').read_text())
     for name in MANIFEST_FIELDS:
         assert name in manifest, name
+    assert manifest['rt_priority'] == 50 and manifest['cpu_affinity'] == {'recorder': str(cpu)}
+    assert f'running on CPUs [{cpu}]' in (out / 'logs' / 'bag_recorder.log').read_text()
+    assert 'running on CPUs' not in (out / 'logs' / 'ntsm_controller.log').read_text()
     assert manifest['status'] == 'ok' and manifest['mode'] == 'lockstep'
     assert manifest['scenario']['name'] == 'dummy'
     assert 'name: dummy' in manifest['scenario']['content']

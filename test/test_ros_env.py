@@ -1,8 +1,9 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""The environment of the package's ROS processes: loopback discovery, DDS profile, priority."""
+"""The environment of the package's ROS processes: discovery, DDS profile, priority, CPUs."""
 
 from pathlib import Path
+import os
 import re
 import subprocess
 import sys
@@ -14,7 +15,11 @@ from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.ros_env import FASTDDS_PROFILE
 from orthosis_ntsm.ros_env import localhost_env
 from orthosis_ntsm.ros_env import node_profile
+from orthosis_ntsm.ros_env import parse_cpu_list
+from orthosis_ntsm.ros_env import request_cpu_affinity
 from orthosis_ntsm.ros_env import request_rt_priority
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_if_an_environment_is_prepared_then_expect_loopback_discovery_and_our_profile():
@@ -80,3 +85,54 @@ def test_if_a_process_locks_its_memory_then_expect_touched_pages_locked_or_a_cle
         assert int(kib) >= 4096 and 'mlockall' in what
     else:                          # no CAP_IPC_LOCK: the node runs on and says why
         assert int(kib) == 0 and 'memory not locked' in what and 'memlock' in what
+
+
+def test_if_cpus_are_listed_then_expect_each_number_and_range():
+    assert parse_cpu_list('1') == {1}
+    assert parse_cpu_list('0,2-3') == {0, 2, 3}
+    assert parse_cpu_list(' 1 , 0 ') == {0, 1}
+
+
+@pytest.mark.parametrize('text,part', [('a', 'a'), ('-1', '-1'), ('3-1', '3-1'),
+                                       ('1,,2', ''), ('1;2', '1;2')])
+def test_if_a_cpu_list_is_malformed_then_expect_an_error_naming_the_part(text, part):
+    fault = f'ORTHOSIS_CPU_AFFINITY={text!r}: {part!r} is not a CPU'
+    with pytest.raises(OrthosisError, match=re.escape(fault)):
+        parse_cpu_list(text)
+
+
+def test_if_no_cpu_affinity_is_asked_then_expect_nothing_done():
+    assert request_cpu_affinity({}) is None
+    assert request_cpu_affinity({'ORTHOSIS_CPU_AFFINITY': ' '}) is None
+
+
+def test_if_a_process_is_pinned_then_expect_its_later_threads_pinned_too():
+    # The middleware's threads start after the node's main() applied the variable.
+    cpu = max(os.sched_getaffinity(0))
+    script = ('import os, threading\n'
+              'from orthosis_ntsm.ros_env import request_cpu_affinity\n'
+              'ok, what = request_cpu_affinity(os.environ)\n'
+              'seen = []\n'
+              't = threading.Thread(target=lambda: seen.append(os.sched_getaffinity(0)))\n'
+              't.start(); t.join()\n'
+              'print(sorted(seen[0]), what)\n')
+    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                         check=True, cwd=ROOT,
+                         env={**os.environ,
+                              'ORTHOSIS_CPU_AFFINITY': str(cpu)}).stdout
+    assert out.strip() == f'[{cpu}] running on CPUs [{cpu}]'
+
+
+def test_if_a_cpu_is_not_available_then_expect_an_error_naming_the_cpus_there_are():
+    with pytest.raises(OrthosisError, match=r"ORTHOSIS_CPU_AFFINITY='4095'.*may run on CPUs"):
+        request_cpu_affinity({'ORTHOSIS_CPU_AFFINITY': '4095'})
+
+
+def test_if_a_node_gets_a_bad_cpu_list_then_expect_exit_2_and_one_line_naming_it():
+    done = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.trajectory_node'],
+                          capture_output=True, text=True, cwd=ROOT, timeout=60,
+                          env={**os.environ, 'ORTHOSIS_CPU_AFFINITY': 'x'})
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "trajectory_publisher: error: ORTHOSIS_CPU_AFFINITY='x': 'x' is not a CPU number "
+        'or range (use e.g. 2, 2,3 or 2-3)']
