@@ -28,7 +28,7 @@ import tempfile
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe, describe_platform, platform_facts  # noqa: E402
-from tracing import parse, Trace, tracefs  # noqa: E402
+from tracing import longest_gap_ms, parse, Trace, tracefs  # noqa: E402
 
 from orthosis_ntsm.plots import loop_periods  # noqa: E402
 
@@ -52,7 +52,6 @@ def attribute(text: str) -> dict | None:
     _, pid, cpu, start, end = mark['rest'].split()[:5]
     cpu, start, end = int(cpu), float(start), float(end)
     on_cpu = [e for e in events if e['cpu'] == cpu and start <= e['t'] <= end]
-    times = [start] + [e['t'] for e in on_cpu] + [end]
     others: dict[str, float] = {}
     irq_ms = 0.0
     entered: dict[str, float] = {}
@@ -88,7 +87,7 @@ def attribute(text: str) -> dict | None:
             'irq_ms': round(irq_ms, 3), 'loop_page_faults': faults,
             'sleep_to_wake_ms': (wake - slept) * 1e3 if slept is not None and wake else None,
             'wake_to_run_ms': (run - wake) * 1e3 if wake is not None and run else None,
-            'silent_ms': max(b - a for a, b in zip(times, times[1:])) * 1e3}
+            'silent_ms': longest_gap_ms([e['t'] for e in on_cpu], start, end)}
 
 
 def verdict(found: dict) -> str:

@@ -58,6 +58,11 @@ TRACE_BUFFER_KB = 262144
 """Trace buffer per CPU with --trace: about 60 s of the graph's events."""
 
 
+def late_periods(times_ns: np.ndarray) -> np.ndarray:
+    """Return the indices i of the periods times[i] -> times[i + 1] more than 5 ms late."""
+    return np.flatnonzero(np.diff(times_ns) - PERIOD_NS > LATE_NS)
+
+
 def period_stats(times_ns: np.ndarray) -> dict:
     """Return p50/p99/max period [us], p99 |period error| [us] and ticks > 5 ms late."""
     d = np.diff(times_ns)
@@ -69,7 +74,7 @@ def period_stats(times_ns: np.ndarray) -> dict:
         'period_p99_us': float(np.percentile(d, 99) / 1e3),
         'period_max_us': float(d.max() / 1e3),
         'period_error_p99_us': float(np.percentile(np.abs(d - PERIOD_NS), 99) / 1e3),
-        'late_over_5ms': int(np.sum(d - PERIOD_NS > LATE_NS)),
+        'late_over_5ms': len(late_periods(times_ns)),
     }
 
 
@@ -121,7 +126,7 @@ def late_tick_windows(trace: Path, tick: np.ndarray, wall_minus_mono: float) -> 
     Each: at_s (since the first tick), period_ms, the :func:`tracing.window` figures, and
     events_before (events in as long a stretch just before, for scale).
     """
-    late = np.flatnonzero(np.diff(tick) - PERIOD_NS > LATE_NS)
+    late = late_periods(tick)
     spans = [((tick[i] / 1e9 - wall_minus_mono), (tick[i + 1] / 1e9 - wall_minus_mono))
              for i in late]
     before = [(2 * a - b, a) for a, b in spans]

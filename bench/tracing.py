@@ -111,6 +111,12 @@ def in_windows(path: Path, windows: list[tuple[float, float]]) -> list[list[dict
     return found
 
 
+def longest_gap_ms(times: list[float], start: float, end: float) -> float:
+    """Return the longest stretch [ms] in [start, end] without one of ``times`` (sorted)."""
+    edges = [start, *times, end]
+    return max(b - a for a, b in zip(edges, edges[1:])) * 1e3
+
+
 def window(events: list[dict], start: float, end: float) -> dict:
     """
     Return what the CPUs did in [start, end]: events, silence, the task current longest.
@@ -120,11 +126,9 @@ def window(events: list[dict], start: float, end: float) -> dict:
     on the CPU longest without a switch, counted from the window's start for the task
     found current there.
     """
-    times = [start] + [e['t'] for e in events] + [end]
     cpus: dict[int, dict] = {}
     for cpu in sorted({e['cpu'] for e in events}):
         mine = [e for e in events if e['cpu'] == cpu]
-        edges = [start] + [e['t'] for e in mine] + [end]
         current, since, longest = task_name(mine[0]['task']), start, ('', 0.0)
         for e in mine + [{'event': 'end', 't': end}]:
             if e['event'] in ('sched_switch', 'end'):
@@ -134,7 +138,7 @@ def window(events: list[dict], start: float, end: float) -> dict:
                 if e['event'] == 'sched_switch':
                     current, since = task_name(NEXT.search(e['rest']).group(1)), e['t']
         cpus[cpu] = {'events': len(mine),
-                     'silent_ms': max(b - a for a, b in zip(edges, edges[1:])) * 1e3,
+                     'silent_ms': longest_gap_ms([e['t'] for e in mine], start, end),
                      'longest_current': (longest[0], round(longest[1], 3))}
     return {'events': len(events),
-            'silent_ms': max(b - a for a, b in zip(times, times[1:])) * 1e3, 'cpus': cpus}
+            'silent_ms': longest_gap_ms([e['t'] for e in events], start, end), 'cpus': cpus}

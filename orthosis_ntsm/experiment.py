@@ -262,7 +262,7 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
     """
     sim_time = args.mode == 'lockstep'
     common = {'use_sim_time': 'true' if sim_time else 'false'}
-    affinity = dict(getattr(args, 'cpu_affinity', None) or [])
+    affinity = dict(args.cpu_affinity)
     ref = scenario.reference
     ticks = {key: {name: repr(value) for name, value in timing.items()}
              for key, timing in REALTIME_TICKS.items()}
