@@ -21,7 +21,7 @@ endif
 export ROS_DOMAIN_ID
 # The package's Fast DDS profile (discovery of nodes that start together in ~0.7 s, not
 # ~3.7 s; see the file). One of your own, set in the environment, wins.
-FASTRTPS_DEFAULT_PROFILES_FILE ?= $(CURDIR)/orthosis_ntsm/fastdds_profile.xml
+FASTRTPS_DEFAULT_PROFILES_FILE ?= $(CURDIR)/orthosis_ntsm/ros/fastdds_profile.xml
 export FASTRTPS_DEFAULT_PROFILES_FILE
 
 # pip on this kind of machine warns about its extra local indexes; drop only those lines.
@@ -50,7 +50,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@touch $@
 
 demo: $(STAMP)
-	$(VENV_PY) -m orthosis_ntsm.demo --out demo_out
+	$(VENV_PY) -m orthosis_ntsm.cli.demo --out demo_out
 
 test: $(STAMP)
 	$(VENV_PY) -m pytest test $(PYTEST_FLAGS)

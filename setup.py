@@ -39,24 +39,24 @@ DATA_FILES = [
 ]
 
 CONSOLE_SCRIPTS = [
-    'ntsm_controller = orthosis_ntsm.controller_node:main',
-    'trajectory_publisher = orthosis_ntsm.trajectory_node:main',
-    'orthosis_sim = orthosis_sim.sim_node:main',
-    'bag_recorder = orthosis_ntsm.recorder_node:main',
-    'orthosis_experiment = orthosis_ntsm.experiment:main',
-    'orthosis_bounds = orthosis_ntsm.bounds_cli:main',
-    'orthosis_simulate = orthosis_ntsm.simulate_cli:main',
-    'orthosis_score = orthosis_ntsm.score_cli:main',
-    'orthosis_play = orthosis_ntsm.play_node:main',
-    'orthosis_replay = orthosis_ntsm.replay_cli:main',
-    'orthosis_bag_recover = orthosis_ntsm.recover_cli:main',
+    'ntsm_controller = orthosis_ntsm.nodes.controller:main',
+    'trajectory_publisher = orthosis_ntsm.nodes.trajectory:main',
+    'orthosis_sim = orthosis_ntsm.nodes.simulator:main',
+    'bag_recorder = orthosis_ntsm.nodes.recorder:main',
+    'orthosis_experiment = orthosis_ntsm.cli.experiment:main',
+    'orthosis_bounds = orthosis_ntsm.cli.bounds:main',
+    'orthosis_simulate = orthosis_ntsm.cli.simulate:main',
+    'orthosis_score = orthosis_ntsm.cli.score:main',
+    'orthosis_play = orthosis_ntsm.nodes.player:main',
+    'orthosis_replay = orthosis_ntsm.cli.replay:main',
+    'orthosis_bag_recover = orthosis_ntsm.cli.recover:main',
 ]
 
 setup(
     name=PACKAGE_NAME,
     version=read_version(),
     packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
-    package_data={'orthosis_ntsm': ['fastdds_profile.xml']},
+    package_data={'orthosis_ntsm.ros': ['fastdds_profile.xml']},
     data_files=[entry for entry in DATA_FILES if entry[1]],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -5,7 +5,7 @@ Bench: decode a 60 s, 1 kHz contract bag into numpy series (issue 4 target: <= 2
 
 For each storage (MCAP, sqlite3) it writes a bag of the full contract (joint_states,
 reference, current_command, controller_state, human_torque, each at 1 kHz) in a temp
-dir, times :func:`orthosis_ntsm.bag_reader.read_series` on it (best of --repeat), and in
+dir, times :func:`orthosis_ntsm.bag.reader.read_series` on it (best of --repeat), and in
 the same run times rosbags' generic AnyReader read + deserialize loop on the same bag.
 Prints the figures and writes them as JSON.
 """
@@ -22,9 +22,9 @@ import time
 
 from rosbags.highlevel import AnyReader
 
-from orthosis_ntsm.bag_reader import read_series
-from orthosis_ntsm.bag_writer import BagWriter, sample_messages
-from orthosis_ntsm.topics import CONTRACT
+from orthosis_ntsm.bag.reader import read_series
+from orthosis_ntsm.bag.writer import BagWriter, sample_messages
+from orthosis_ntsm.core.topics import CONTRACT
 
 DEFAULT_JSON = Path(__file__).resolve().parent / 'results' / 'bench_bag_read.json'
 TARGET_S = 2.0

@@ -28,7 +28,7 @@ sys.path.insert(0, str(HERE.parent))
 
 import test_fault_injection as cases  # noqa: E402
 
-from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
+from orthosis_ntsm.ros.env import localhost_env  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_faults.json'
 

@@ -19,8 +19,8 @@ import sys
 import tempfile
 import time
 
-from orthosis_ntsm.bag_reader import bag_info
-from orthosis_ntsm.ros_env import localhost_env
+from orthosis_ntsm.bag.reader import bag_info
+from orthosis_ntsm.ros.env import localhost_env
 
 RESULTS = Path(__file__).resolve().parent / 'results'
 TARGET = 2.0
@@ -40,7 +40,7 @@ def main() -> int:
     env = localhost_env(os.environ)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
-        cmd = [sys.executable, '-m', 'orthosis_ntsm.experiment', '--scenario', args.scenario,
+        cmd = [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', args.scenario,
                '--mode', 'lockstep', '--duration', str(args.duration), '--out', str(out)]
         if args.domain_id is not None:
             cmd += ['--domain-id', str(args.domain_id)]

@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import bare_loop, describe, describe_platform, platform_facts  # noqa: E402
 from tracing import longest_gap_ms, parse, Trace, tracefs  # noqa: E402
 
-from orthosis_ntsm.plots import loop_periods  # noqa: E402
+from orthosis_ntsm.analysis.plots import loop_periods  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_platform.json'
 

@@ -44,11 +44,11 @@ from baseline import bare_loop, describe, describe_platform  # noqa: E402
 from baseline import grid_loop_result, platform_facts, start_grid_loop  # noqa: E402
 from tracing import in_windows, Trace, tracefs, window  # noqa: E402
 
-from orthosis_ntsm.bag_reader import read_series  # noqa: E402
-from orthosis_ntsm.experiment import parse_param  # noqa: E402
-from orthosis_ntsm.experiment import REALTIME_TICKS  # noqa: E402
-from orthosis_ntsm.plots import tick_timing  # noqa: E402
-from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
+from orthosis_ntsm.bag.reader import read_series  # noqa: E402
+from orthosis_ntsm.cli.experiment import parse_param  # noqa: E402
+from orthosis_ntsm.cli.experiment import REALTIME_TICKS  # noqa: E402
+from orthosis_ntsm.analysis.plots import tick_timing  # noqa: E402
+from orthosis_ntsm.ros.env import localhost_env  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'results'
 PERIOD_NS = 1_000_000
@@ -165,7 +165,7 @@ def main() -> int:
         print(describe(floor), flush=True)
     env = localhost_env(os.environ, args.domain_id)
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, '-m', 'orthosis_ntsm.experiment', '--scenario', 'dummy',
+        cmd = [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', 'dummy',
                '--mode', 'realtime', '--duration', str(args.duration), '--out',
                str(Path(tmp) / 'run'), '--domain-id', str(args.domain_id)]
         for param in args.param:

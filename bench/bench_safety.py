@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from orthosis_ntsm.safety import SafetySupervisor
+from orthosis_ntsm.core.safety import SafetySupervisor
 
 DEFAULT_JSON = Path(__file__).resolve().parent / 'results' / 'bench_safety.json'
 

@@ -28,7 +28,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-from orthosis_ntsm.score import score_bag
+from orthosis_ntsm.analysis.score import score_bag
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_score.json'

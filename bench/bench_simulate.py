@@ -14,7 +14,7 @@ from pathlib import Path
 import statistics
 import time
 
-from orthosis_ntsm.closed_loop import simulate
+from orthosis_sim.closed_loop import simulate
 from orthosis_sim.scenario import load_scenario
 from orthosis_sim.world import SimCore
 

@@ -40,8 +40,8 @@ from baseline import platform_facts, steal_seconds  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from ros_helpers import children_of, cmdline, executable, rss_kib, SpunNode  # noqa: E402
 
-from orthosis_ntsm.ros_diagnostics import values_of  # noqa: E402
-from orthosis_ntsm.ros_env import localhost_env  # noqa: E402
+from orthosis_ntsm.ros.diagnostics import values_of  # noqa: E402
+from orthosis_ntsm.ros.env import localhost_env  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_soak.json'
 NODES = ('orthosis_sim', 'ntsm_controller', 'trajectory_publisher', 'bag_recorder')
@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     workdir = Path(tempfile.mkdtemp(prefix='bench_soak_'))
     command = executable('orthosis_experiment') if (
         Path(sys.executable).parent / 'orthosis_experiment').exists() else [
-        sys.executable, '-m', 'orthosis_ntsm.experiment']
+        sys.executable, '-m', 'orthosis_ntsm.cli.experiment']
     command += ['--scenario', 'dummy', '--mode', 'realtime', '--duration',
                 f'{args.duration:g}', '--out', str(workdir / 'run'),
                 '--domain-id', str(domain_id)]

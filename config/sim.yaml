@@ -1,4 +1,4 @@
-# Parameters of the orthosis_sim node (defaults; orthosis_sim/sim_node.py SIM_PARAMS is the
+# Parameters of the orthosis_sim node (defaults; orthosis_ntsm/nodes/simulator.py SIM_PARAMS is the
 # source of truth, test/test_sim_node.py checks this file against it).
 /**:
   ros__parameters:

@@ -1,5 +1,5 @@
 # trajectory_publisher parameters (orthosis_ntsm)
-# Generated from the ParamSpec tables: python -m orthosis_ntsm.ros_params config
+# Generated from the ParamSpec tables: python -m orthosis_ntsm.cli.params config
 # (test/test_ros_params.py checks that this file matches them).
 /**:
   ros__parameters:

@@ -5,7 +5,7 @@ Launch the simulator, controller, trajectory and recorder nodes (for ros2 launch
 
 ``ros2 launch orthosis_ntsm experiment.launch.py scenario:=dummy mode:=lockstep``.
 The nodes get exactly the arguments and environment ``orthosis_experiment`` gives them
-(:func:`orthosis_ntsm.experiment.node_specs`: the scenario's settings, the 100 Hz
+(:func:`orthosis_ntsm.cli.experiment.node_specs`: the scenario's settings, the 100 Hz
 reference, the watchdog timeouts, recorder pacing, tick placement and SCHED_FIFO for the
 loop). Unlike the runner this does not wait for the graph before starting: the simulator
 is given ``autostart:=true`` and, in lock-step, republishes its state after
@@ -19,8 +19,8 @@ from launch.actions import OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from orthosis_ntsm.experiment import build_parser
-from orthosis_ntsm.experiment import node_specs
+from orthosis_ntsm.cli.experiment import build_parser
+from orthosis_ntsm.cli.experiment import node_specs
 
 PACKAGE = 'orthosis_ntsm'
 

@@ -25,7 +25,7 @@ from typing import Any, Callable
 import yaml
 
 from orthosis_ntsm.errors import OrthosisError, ScenarioError
-from orthosis_ntsm.reference import SinusoidReference
+from orthosis_ntsm.core.reference import SinusoidReference
 from orthosis_sim.human import EffortWindow, HumanTorque
 from orthosis_sim.plant import Plant, PlantParams, RANGE_OF_MOTION
 from orthosis_sim.sensor import DEFAULT_COUNTS_PER_REV, Encoder
@@ -37,7 +37,7 @@ SCENARIO_SUFFIX = '.yaml'
 DEFAULT_SUBSTEPS = 4
 """RK4 sub-steps per control period: 0.25 ms steps, far inside RK4's stability limit."""
 DEFAULT_FILTER_CUTOFF_HZ = 100.0
-"""The controller's default angle low-pass cut-off (orthosis_ntsm.params)."""
+"""The controller's default angle low-pass cut-off (orthosis_ntsm.core.params)."""
 
 TOP_KEYS = ('name', 'description', 'subject', 'duration', 'control_period', 'substeps',
             'initial_state', 'reference', 'human', 'encoder', 'current_limit',

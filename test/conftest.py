@@ -9,7 +9,7 @@ from typing import Iterator
 
 import pytest
 
-from orthosis_ntsm.ros_env import localhost_env
+from orthosis_ntsm.ros.env import localhost_env
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 

@@ -44,15 +44,15 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from orthosis_ntsm.ros_diagnostics import values_of
+from orthosis_ntsm.ros.diagnostics import values_of
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 MODULES = {
-    'orthosis_sim': 'orthosis_sim.sim_node',
-    'ntsm_controller': 'orthosis_ntsm.controller_node',
-    'trajectory_publisher': 'orthosis_ntsm.trajectory_node',
-    'bag_recorder': 'orthosis_ntsm.recorder_node',
+    'orthosis_sim': 'orthosis_ntsm.nodes.simulator',
+    'ntsm_controller': 'orthosis_ntsm.nodes.controller',
+    'trajectory_publisher': 'orthosis_ntsm.nodes.trajectory',
+    'bag_recorder': 'orthosis_ntsm.nodes.recorder',
 }
 """Executable -> module with main(), for when the console script is not installed."""
 
@@ -122,7 +122,7 @@ def shared_memory_ports(pid: int) -> list[str]:
     Return the Fast DDS shared-memory ports ``pid`` has mapped (from /proc/PID/maps).
 
     A process maps its own port to receive and a peer's to send to it; with the package's
-    DDS profile neither happens (orthosis_ntsm/fastdds_profile.xml says why).
+    DDS profile neither happens (orthosis_ntsm/ros/fastdds_profile.xml says why).
     """
     try:
         with open(f'/proc/{pid}/maps', encoding='ascii', errors='replace') as maps:

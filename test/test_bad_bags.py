@@ -15,7 +15,7 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-from orthosis_ntsm import score_cli
+from orthosis_ntsm.cli import score as score_cli
 from test_score import ALL_TOPICS, simulate_loop, write_bag
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -124,7 +124,7 @@ def test_reference_and_states_do_not_overlap(capsys, tmp_path):
                      log_offset=50.0)
     bag = tmp_path / 'bag'
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        from orthosis_ntsm.bag_reader import iter_raw
+        from orthosis_ntsm.bag.reader import iter_raw
         conns = {}
         for source in (states, refs):
             for topic, msgtype, log, data in iter_raw(source):
@@ -149,10 +149,10 @@ def test_one_bad_bag_among_good_ones_writes_nothing(capsys, tmp_path, good):
 
 
 def test_failure_while_drawing_leaves_no_half_report(tmp_path, good, monkeypatch):
-    from orthosis_ntsm import plots
+    from orthosis_ntsm.analysis import plots
     from orthosis_ntsm.errors import OrthosisError
-    from orthosis_ntsm.report import write_report
-    from orthosis_ntsm.score import score_bag
+    from orthosis_ntsm.analysis.report import write_report
+    from orthosis_ntsm.analysis.score import score_bag
 
     def broken(*args, **kwargs):
         raise OrthosisError('disk full while drawing')
@@ -165,8 +165,8 @@ def test_failure_while_drawing_leaves_no_half_report(tmp_path, good, monkeypatch
 
 def test_existing_report_is_replaced_whole_but_other_folders_are_refused(tmp_path, good):
     from orthosis_ntsm.errors import OrthosisError
-    from orthosis_ntsm.report import write_report
-    from orthosis_ntsm.score import score_bag
+    from orthosis_ntsm.analysis.report import write_report
+    from orthosis_ntsm.analysis.score import score_bag
     scored = [score_bag(good)]
     out = tmp_path / 'report'
     write_report(out, scored)

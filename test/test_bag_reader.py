@@ -10,15 +10,11 @@ import sqlite3
 import numpy as np
 import pytest
 
-from orthosis_ntsm.bag_reader import bag_info, iter_raw, read_series
-from orthosis_ntsm.bag_writer import (
-    BagWriter,
-    CONTROLLER_STATE_LABELS,
-    jazzy_typestore,
-    sample_messages,
-)
+from orthosis_ntsm.bag.reader import bag_info, iter_raw, read_series
+from orthosis_ntsm.bag.writer import (BagWriter, CONTROLLER_STATE_LABELS, jazzy_typestore,
+                                      sample_messages)
 from orthosis_ntsm.errors import BagError
-from orthosis_ntsm.topics import CONTRACT
+from orthosis_ntsm.core.topics import CONTRACT
 
 T0 = 1_700_000_000.0
 COUNT = 1500

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from orthosis_ntsm.bag_reader import bag_info, read_series
-from orthosis_ntsm.bag_writer import BagWriter, sample_messages
+from orthosis_ntsm.bag.reader import bag_info, read_series
+from orthosis_ntsm.bag.writer import BagWriter, sample_messages
 from orthosis_ntsm.errors import BagError
-from orthosis_ntsm.recover_cli import main, recover
-from orthosis_ntsm.topics import CONTRACT
+from orthosis_ntsm.cli.recover import main, recover
+from orthosis_ntsm.core.topics import CONTRACT
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -27,8 +27,8 @@ REPO = Path(__file__).resolve().parent.parent
 # current_command carries the message index, so gaps can be seen.
 WRITER = """
 import struct, sys, time
-from orthosis_ntsm.bag_writer import BagWriter, sample_messages
-from orthosis_ntsm.topics import CONTRACT
+from orthosis_ntsm.bag.writer import BagWriter, sample_messages
+from orthosis_ntsm.core.topics import CONTRACT
 bag = BagWriter(sys.argv[1], sys.argv[2])
 bag.open()
 template = sample_messages(time.time(), 0)

@@ -7,20 +7,14 @@ from pathlib import Path
 from mcap.reader import make_reader
 import pytest
 from rosbags.highlevel import AnyReader
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 import yaml
 
-from orthosis_ntsm.bag_reader import bag_info, read_series
-from orthosis_ntsm.bag_writer import BagWriter, CLOSED_KEY, sample_messages
+from orthosis_ntsm.bag.reader import bag_info, read_series
+from orthosis_ntsm.bag.writer import BagWriter, CLOSED_KEY, sample_messages
 from orthosis_ntsm.errors import BagError, ParameterError
-from orthosis_ntsm.topics import CONTRACT
+from orthosis_ntsm.core.topics import CONTRACT
 
 T0 = 1_700_000_000.0
 RELIABLE_QOS = Qos(QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE, QosDurability.VOLATILE,

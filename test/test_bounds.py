@@ -14,8 +14,8 @@ import math
 
 import pytest
 
-from orthosis_ntsm.bounds import (finite_time_bounds, k1, optimal_rho, reaching_bound_f,
-                                  reaching_time_bound, sliding_time)
+from orthosis_ntsm.core.bounds import (finite_time_bounds, k1, optimal_rho, reaching_bound_f,
+                                       reaching_time_bound, sliding_time)
 
 E0, EDOT0 = -0.13, 0.35     # eq. (47)
 

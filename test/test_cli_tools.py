@@ -15,7 +15,7 @@ def run(*args):
 
 
 def test_bounds_json_has_the_section_4_chain():
-    proc = run('orthosis_ntsm.bounds_cli', '--e0', '-0.13', '--edot0', '0.35', '--json')
+    proc = run('orthosis_ntsm.cli.bounds', '--e0', '-0.13', '--edot0', '0.35', '--json')
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert set(out) >= {'s0', 'k1', 'k2', 'rho', 'reach_time_bound', 'settle_time_bound'}
@@ -24,13 +24,13 @@ def test_bounds_json_has_the_section_4_chain():
 
 
 def test_bounds_gain_override_changes_k1():
-    proc = run('orthosis_ntsm.bounds_cli', '--e0', '-0.13', '--edot0', '0.35', '--json',
+    proc = run('orthosis_ntsm.cli.bounds', '--e0', '-0.13', '--edot0', '0.35', '--json',
                '--gain', 'kappa=0.2')
     assert json.loads(proc.stdout)['k1'] == pytest.approx(10.0)  # eq. (42): 2 / kappa
 
 
 def test_simulate_json_and_figures(tmp_path):
-    proc = run('orthosis_ntsm.simulate_cli', '--scenario', 'dummy', '--controller', 'pid',
+    proc = run('orthosis_ntsm.cli.simulate', '--scenario', 'dummy', '--controller', 'pid',
                '--duration', '3', '--json', '--out', str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
@@ -50,7 +50,7 @@ def test_simulate_json_and_figures(tmp_path):
     (('--scenario', 'dummy', '--controller', 'lqr'), 'invalid choice'),
 ])
 def test_simulate_bad_arguments_give_one_line_error(args, needle):
-    proc = run('orthosis_ntsm.simulate_cli', *args)
+    proc = run('orthosis_ntsm.cli.simulate', *args)
     assert proc.returncode != 0
     lines = proc.stderr.strip().splitlines()
     assert needle in lines[-1]

@@ -5,8 +5,8 @@
 import numpy as np
 import pytest
 
-from orthosis_ntsm.closed_loop import simulate
-from orthosis_ntsm.params import LAWS
+from orthosis_sim.closed_loop import simulate
+from orthosis_ntsm.core.params import LAWS
 
 
 @pytest.fixture(scope='module')

@@ -26,9 +26,9 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from diagnostic_msgs.msg import DiagnosticArray
-from orthosis_ntsm.controller_node import ControllerNode, STATE_FIELDS
-from orthosis_ntsm.law import NtsmLaw
-from orthosis_ntsm.safety import SafetyState
+from orthosis_ntsm.nodes.controller import ControllerNode, STATE_FIELDS
+from orthosis_ntsm.core.law import NtsmLaw
+from orthosis_ntsm.core.safety import SafetyState
 
 pytestmark = pytest.mark.ros
 
@@ -380,7 +380,11 @@ def test_watchdog_latches_and_needs_re_enable(make_harness):
     feeder.mode = 'off'
     harness.spin_until(lambda: supervisor.state is SafetyState.FAULT, 'watchdog')
     assert supervisor.counts()['faults']['stale_state'] == 1
+    # A command published just before the fault may still be in flight; the publisher's
+    # order holds, so everything from the first 0 A on must be 0 A.
     count = len(harness.commands)
+    harness.spin_until(lambda: 0.0 in harness.commands[count:], 'first command after fault')
+    count += harness.commands[count:].index(0.0)
     harness.spin_until(lambda: len(harness.commands) > count + 20, 'commands while faulted')
     assert set(harness.commands[count:]) == {0.0}           # 0 A at the control rate
     feeder.mode = 'knee'                                    # fresh data: still latched

@@ -7,7 +7,7 @@ Two lock-step runs of the same scenario give bit-identical current_command seque
 (doc/lockstep.md: each tick at t_k uses the newest state and reference stamped <= t_k,
 whatever the arrival order, and the simulator steps once per command).
 
-The same run agrees with :func:`orthosis_ntsm.closed_loop.simulate`: both step the shared
+The same run agrees with :func:`orthosis_sim.closed_loop.simulate`: both step the shared
 :class:`orthosis_sim.world.SimCore` with the controller core's output, so the command
 sequences are compared sample by sample and the metrics to a tolerance. What can differ
 is only the graph's transport: the controller node receives the state and reference as
@@ -33,9 +33,9 @@ RUN_TIMEOUT = 120.0
 
 
 def lockstep_commands(out, env) -> np.ndarray:
-    from orthosis_ntsm.bag_reader import read_series
+    from orthosis_ntsm.bag.reader import read_series
 
-    cmd = [sys.executable, '-m', 'orthosis_ntsm.experiment', '--scenario', 'dummy',
+    cmd = [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', 'dummy',
            '--mode', 'lockstep', '--duration', str(DURATION), '--out', str(out),
            '--domain-id', env['ROS_DOMAIN_ID']]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
@@ -78,9 +78,9 @@ def test_two_lockstep_runs_bit_identical(runs):
 
 
 def test_lockstep_agrees_with_offline_simulate(runs):
-    from orthosis_ntsm.closed_loop import simulate
-    from orthosis_ntsm.experiment import REFERENCE_RATE_HZ
-    from orthosis_ntsm.metrics import tracking_metrics
+    from orthosis_sim.closed_loop import simulate
+    from orthosis_ntsm.cli.experiment import REFERENCE_RATE_HZ
+    from orthosis_ntsm.core.metrics import tracking_metrics
 
     offline = simulate('dummy', 'ntsm', duration=DURATION, reference_rate_hz=REFERENCE_RATE_HZ)
     graph, positions = runs[0]

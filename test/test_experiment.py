@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from orthosis_ntsm.experiment import parse_param
+from orthosis_ntsm.cli.experiment import parse_param
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 RUN_TIMEOUT = 120.0
@@ -22,7 +22,7 @@ NODES = ('orthosis_sim', 'ntsm_controller', 'trajectory_publisher', 'bag_recorde
 
 
 def runner(out: Path, env: dict, *extra: str) -> list[str]:
-    return [sys.executable, '-m', 'orthosis_ntsm.experiment', '--scenario', 'dummy',
+    return [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', 'dummy',
             '--mode', 'lockstep', '--out', str(out), '--domain-id', env['ROS_DOMAIN_ID'],
             *extra]
 
@@ -44,7 +44,7 @@ def test_parse_param_routes_to_nodes():
 @pytest.mark.parametrize('mode,loop', [('lockstep', {'sim', 'controller', 'trajectory'}),
                                        ('realtime', {'sim', 'controller'})])
 def test_rt_priority_goes_to_the_loop_nodes_of_the_mode(tmp_path, mode, loop):
-    from orthosis_ntsm.experiment import build_parser, node_specs
+    from orthosis_ntsm.cli.experiment import build_parser, node_specs
     from orthosis_sim.scenario import load_scenario
 
     def prioritised(*extra):
@@ -59,7 +59,7 @@ def test_rt_priority_goes_to_the_loop_nodes_of_the_mode(tmp_path, mode, loop):
 
 
 def test_cpu_affinity_goes_to_the_named_nodes_only(tmp_path):
-    from orthosis_ntsm.experiment import build_parser, node_specs
+    from orthosis_ntsm.cli.experiment import build_parser, node_specs
     from orthosis_sim.scenario import load_scenario
 
     args = build_parser().parse_args(
@@ -74,7 +74,7 @@ def test_cpu_affinity_goes_to_the_named_nodes_only(tmp_path):
                                         ('pump:1', "unknown node 'pump'"),
                                         ('sim:1-', "'1-' is not a CPU")])
 def test_a_bad_cpu_affinity_is_refused_naming_the_fault(text, fault, capsys):
-    from orthosis_ntsm.experiment import build_parser
+    from orthosis_ntsm.cli.experiment import build_parser
 
     with pytest.raises(SystemExit) as stop:
         build_parser().parse_args(['--out', 'x', '--cpu-affinity', text])
@@ -82,7 +82,7 @@ def test_a_bad_cpu_affinity_is_refused_naming_the_fault(text, fault, capsys):
 
 
 def test_short_lockstep_run_leaves_bag_and_manifest(tmp_path, ros_env):
-    from orthosis_ntsm.bag_reader import bag_info
+    from orthosis_ntsm.bag.reader import bag_info
 
     out = tmp_path / 'run'
     cpu = max(os.sched_getaffinity(0))

@@ -38,12 +38,12 @@ from ros_helpers import NodeProc  # noqa: E402
 from ros_helpers import Observer  # noqa: E402
 from ros_helpers import shared_memory_ports  # noqa: E402
 
-from orthosis_ntsm.bag_reader import bag_info  # noqa: E402
-from orthosis_ntsm.bag_reader import read_series  # noqa: E402
+from orthosis_ntsm.bag.reader import bag_info  # noqa: E402
+from orthosis_ntsm.bag.reader import read_series  # noqa: E402
 from orthosis_ntsm.errors import BagError  # noqa: E402
-from orthosis_ntsm.safety import SafetyState  # noqa: E402
-from orthosis_ntsm.safety import SafetySupervisor  # noqa: E402
-from orthosis_ntsm.safety import STATE_STALLED  # noqa: E402
+from orthosis_ntsm.core.safety import SafetyState  # noqa: E402
+from orthosis_ntsm.core.safety import SafetySupervisor  # noqa: E402
+from orthosis_ntsm.core.safety import STATE_STALLED  # noqa: E402
 
 ZERO_WITHIN_MS = 50.0
 """Issue 5: current_command is 0 within 50 ms of the simulator's death."""
@@ -54,7 +54,7 @@ SETTLED = 20
 CURRENT_LIMIT = 8.0
 
 ENABLED_CODE, FAULT_CODE, ESTOP_CODE = 1.0, 2.0, 3.0
-"""State codes in controller_state (orthosis_ntsm.controller_node.STATE_CODES)."""
+"""State codes in controller_state (orthosis_ntsm.nodes.controller.STATE_CODES)."""
 
 LOCKSTEP_STALL_TIMEOUT = 0.15
 """
@@ -394,7 +394,7 @@ def case_runner_crash(env: dict[str, str], workdir: Path, victim: str = 'ntsm_co
     out = workdir / 'run'
     command = executable('orthosis_experiment') if (
         Path(sys.executable).parent / 'orthosis_experiment').exists() else [
-        sys.executable, '-m', 'orthosis_ntsm.experiment']
+        sys.executable, '-m', 'orthosis_ntsm.cli.experiment']
     command += ['--scenario', 'dummy', '--mode', 'lockstep', '--duration', '60', '--out',
                 str(out), '--domain-id', env['ROS_DOMAIN_ID']]
     runner = subprocess.Popen(command, env=dict(env, PYTHONUNBUFFERED='1'),

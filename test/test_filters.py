@@ -7,7 +7,7 @@ import math
 import pytest
 
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.filters import LowPassFilter, VelocityEstimator
+from orthosis_ntsm.core.filters import LowPassFilter, VelocityEstimator
 
 
 def test_first_sample_initialises_the_output():

@@ -61,7 +61,7 @@ def launched_nodes(monkeypatch, **arguments) -> list[dict]:
 
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_launch_file_gives_the_nodes_the_runners_settings(mode, monkeypatch):
-    from orthosis_ntsm.experiment import build_parser, node_specs
+    from orthosis_ntsm.cli.experiment import build_parser, node_specs
     from orthosis_sim.scenario import load_scenario
 
     made = launched_nodes(monkeypatch, mode=mode, out='runs/a', namespace='rehab')

@@ -5,7 +5,7 @@
 import numpy as np
 import pytest
 
-from orthosis_ntsm.metrics import chattering, convergence_time, tracking_metrics
+from orthosis_ntsm.core.metrics import chattering, convergence_time, tracking_metrics
 
 
 def test_max_and_rms_follow_fig_15_definitions():

@@ -21,10 +21,10 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from orthosis_ntsm import ros_params
-from orthosis_ntsm.controller_node import ControllerNode
-from orthosis_ntsm.ros_qos import DATA_DEPTH
-from orthosis_ntsm.trajectory_node import TrajectoryPublisher
+from orthosis_ntsm.cli import params as param_files
+from orthosis_ntsm.nodes.controller import ControllerNode
+from orthosis_ntsm.ros.qos import DATA_DEPTH
+from orthosis_ntsm.nodes.trajectory import TrajectoryPublisher
 
 pytestmark = pytest.mark.ros
 
@@ -72,8 +72,8 @@ def documented_parameters(root: Path) -> dict[str, dict[str, str]]:
 
 @pytest.fixture
 def graph(ros_env: dict[str, str], tmp_path: Path) -> Iterator[dict]:
-    from orthosis_ntsm.recorder_node import BagRecorder
-    from orthosis_sim.sim_node import OrthosisSim
+    from orthosis_ntsm.nodes.recorder import BagRecorder
+    from orthosis_ntsm.nodes.simulator import OrthosisSim
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
     sim_time = [Parameter('use_sim_time', value=True)]
@@ -159,7 +159,7 @@ def test_pages_match_the_live_graph(repo_root: Path, graph):
 
 DATA_PAGES = ('joint_states', 'reference', 'current_command', 'controller_state',
               'human_torque', 'clock')
-"""The 1 kHz topics, published with orthosis_ntsm.ros_qos.DATA_QOS."""
+"""The 1 kHz topics, published with orthosis_ntsm.ros.qos.DATA_QOS."""
 
 
 def test_pages_state_the_live_publishers_qos(repo_root: Path, graph):
@@ -193,4 +193,4 @@ def test_parameters_page_matches_the_live_nodes(repo_root: Path, graph):
             value = node.get_parameter(parameter).value
             if parameter == 'output' or isinstance(value, list):
                 continue            # overridden here / not a scalar
-            assert ros_params.yaml_value(value) == default, f'{name}.{parameter}'
+            assert param_files.yaml_value(value) == default, f'{name}.{parameter}'

@@ -43,10 +43,10 @@ def start(module: str, repo_root: Path, env: dict[str, str], *ros_args: str):
 def processes(repo_root: Path, ros_env: dict[str, str]) -> Iterator[list]:
     env = dict(ros_env, PYTHONUNBUFFERED='1')
     procs = [
-        start('orthosis_ntsm.controller_node', repo_root, env, '-r',
+        start('orthosis_ntsm.nodes.controller', repo_root, env, '-r',
               f'joint_states:={STATES}', '-p', 'autostart:=true', '-p', 'law:=p',
               '-p', 'state_timeout:=0.2'),
-        start('orthosis_ntsm.trajectory_node', repo_root, env, '-p', 'rate_hz:=200'),
+        start('orthosis_ntsm.nodes.trajectory', repo_root, env, '-p', 'rate_hz:=200'),
     ]
     yield procs
     for proc in procs:

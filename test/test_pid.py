@@ -4,9 +4,9 @@
 
 import pytest
 
-from orthosis_ntsm.controllers import make_law
+from orthosis_ntsm.core.controllers import make_law
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.pid import PidLaw
+from orthosis_ntsm.core.pid import PidLaw
 
 
 def test_defaults_are_papers_tuned_gains():

@@ -18,9 +18,9 @@ from rosbags.interfaces import QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-from orthosis_ntsm.bag_reader import iter_raw
-from orthosis_ntsm.bag_writer import qos_yaml
-from orthosis_ntsm.play_node import load_messages, offered_qos
+from orthosis_ntsm.bag.reader import iter_raw
+from orthosis_ntsm.bag.writer import qos_yaml
+from orthosis_ntsm.nodes.player import load_messages, offered_qos
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ros_helpers import SpunNode  # noqa: E402
@@ -106,13 +106,13 @@ def test_load_messages_skips_start_and_recorded_clock(bag):
 
 
 def test_help_works_without_ros():
-    out = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.play_node', '--help'],
+    out = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.nodes.player', '--help'],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and '--clock' in out.stdout
 
 
 def test_bad_start_is_a_one_line_error(bag):
-    out = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.play_node', str(bag),
+    out = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(bag),
                           '--start', '5'], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert out.stderr.strip().count('\n') == 0 and 'empty time range' in out.stderr
@@ -143,7 +143,7 @@ def test_played_bytes_reach_a_live_subscriber_with_recorded_qos(bag, ros_env):
     listener = _Listener(int(ros_env['ROS_DOMAIN_ID']), '/joint_states', JointState,
                          QoSProfile(depth=1000), lambda got: len(got) >= N, raw=True)
     player = subprocess.Popen(
-        [sys.executable, '-m', 'orthosis_ntsm.play_node', str(bag), '--wait-for',
+        [sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(bag), '--wait-for',
          'joint_states', '--loop'], env=ros_env, stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT, text=True)
     try:
@@ -167,7 +167,7 @@ def test_clock_drives_a_live_controller(bag, ros_env):
     """With --clock a controller on use_sim_time ticks on the played data."""
     from rclpy.qos import QoSProfile
     from std_msgs.msg import Float64MultiArray
-    if importlib.util.find_spec('orthosis_ntsm.controller_node') is None:
+    if importlib.util.find_spec('orthosis_ntsm.nodes.controller') is None:
         pytest.skip('ntsm_controller is not written yet')
 
     def labelled(msg) -> dict:
@@ -179,7 +179,7 @@ def test_clock_drives_a_live_controller(bag, ros_env):
     listener = _Listener(int(ros_env['ROS_DOMAIN_ID']), '/controller_state',
                          Float64MultiArray, QoSProfile(depth=1000), enough)
     controller = subprocess.Popen(
-        [sys.executable, '-m', 'orthosis_ntsm.controller_node', '--ros-args', '-p',
+        [sys.executable, '-m', 'orthosis_ntsm.nodes.controller', '--ros-args', '-p',
          'use_sim_time:=true', '-p', 'filter_cutoff_hz:=0.0'], env=ros_env,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     player = None
@@ -189,7 +189,7 @@ def test_clock_drives_a_live_controller(bag, ros_env):
             assert controller.poll() is None, controller.stdout.read()
             listener.done.wait(0.05)
         player = subprocess.Popen(
-            [sys.executable, '-m', 'orthosis_ntsm.play_node', str(bag), '--clock',
+            [sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(bag), '--clock',
              '--rate', '0.5', '--wait-for', 'joint_states', 'reference', '/clock'],
             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         assert listener.done.wait(60.0), f'{len(listener.received)} states received'

@@ -4,7 +4,7 @@
 
 import numpy as np
 
-from orthosis_ntsm.plots import loop_periods, tick_timing
+from orthosis_ntsm.analysis.plots import loop_periods, tick_timing
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from orthosis_ntsm.bag_reader import bag_info, read_series
+from orthosis_ntsm.bag.reader import bag_info, read_series
 from orthosis_ntsm.errors import BagError
 
 rclpy = pytest.importorskip('rclpy')
@@ -67,7 +67,7 @@ class Publishers:
 def start_recorder(env: dict, out: Path, *args: str) -> subprocess.Popen:
     env = dict(env, PYTHONPATH=str(REPO))
     return subprocess.Popen(
-        [sys.executable, '-m', 'orthosis_ntsm.recorder_node', '-o', str(out), *args],
+        [sys.executable, '-m', 'orthosis_ntsm.nodes.recorder', '-o', str(out), *args],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -172,7 +172,7 @@ def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> Non
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from orthosis_ntsm.recorder_node import BagRecorder
+    from orthosis_ntsm.nodes.recorder import BagRecorder
 
     pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']))
     recorder = BagRecorder(context=pubs.context, parameter_overrides=[

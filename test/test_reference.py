@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from orthosis_ntsm.errors import RangeOfMotionError
-from orthosis_ntsm.reference import SinusoidReference
+from orthosis_ntsm.core.reference import SinusoidReference
 
 
 def test_default_is_the_papers_sinusoid():
@@ -39,7 +39,7 @@ def test_reference_leaving_range_of_motion_minus_margin_is_refused(mean, amplitu
 
 
 def test_sampled_reference_is_exact_on_its_grid_and_close_between():
-    from orthosis_ntsm.reference import SampledReference
+    from orthosis_ntsm.core.reference import SampledReference
 
     exact = SinusoidReference()
     sampled = SampledReference(exact, 0.01)

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orthosis_ntsm import replay_cli
-from orthosis_ntsm.score import load_run
+from orthosis_ntsm.cli import replay as replay_cli
+from orthosis_ntsm.analysis.score import load_run
 from test_score import simulate_loop, write_bag, write_manifest, write_run
 
 

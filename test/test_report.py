@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from orthosis_ntsm.report import comparison_table, labels, write_report
-from orthosis_ntsm.score import score_bag
+from orthosis_ntsm.analysis.report import comparison_table, labels, write_report
+from orthosis_ntsm.analysis.score import score_bag
 from test_score import write_run
 
 PNG = b'\x89PNG\r\n\x1a\n'

@@ -10,9 +10,9 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64
 
-from orthosis_ntsm.ros_drain import create_draining_subscription
-from orthosis_ntsm.ros_node_main import BatchingExecutor
-from orthosis_ntsm.ros_qos import DATA_QOS
+from orthosis_ntsm.ros.drain import create_draining_subscription
+from orthosis_ntsm.ros.node_main import BatchingExecutor
+from orthosis_ntsm.ros.qos import DATA_QOS
 
 pytestmark = pytest.mark.ros
 

@@ -12,12 +12,12 @@ from xml.etree import ElementTree
 import pytest
 
 from orthosis_ntsm.errors import OrthosisError
-from orthosis_ntsm.ros_env import FASTDDS_PROFILE
-from orthosis_ntsm.ros_env import localhost_env
-from orthosis_ntsm.ros_env import node_profile
-from orthosis_ntsm.ros_env import parse_cpu_list
-from orthosis_ntsm.ros_env import request_cpu_affinity
-from orthosis_ntsm.ros_env import request_rt_priority
+from orthosis_ntsm.ros.env import FASTDDS_PROFILE
+from orthosis_ntsm.ros.env import localhost_env
+from orthosis_ntsm.ros.env import node_profile
+from orthosis_ntsm.ros.env import parse_cpu_list
+from orthosis_ntsm.ros.env import request_cpu_affinity
+from orthosis_ntsm.ros.env import request_rt_priority
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -72,7 +72,7 @@ def test_if_the_profile_is_read_then_expect_user_data_on_udp_loopback_only():
 
 
 def test_if_a_process_locks_its_memory_then_expect_touched_pages_locked_or_a_clear_reason():
-    script = ('from orthosis_ntsm.ros_env import lock_memory\n'
+    script = ('from orthosis_ntsm.ros.env import lock_memory\n'
               'locked, what = lock_memory()\n'
               'block = bytearray(4 << 20)\n'   # touched after the lock: counted as locked
               'kib = [int(line.split()[1]) for line in open("/proc/self/status")\n'
@@ -110,7 +110,7 @@ def test_if_a_process_is_pinned_then_expect_its_later_threads_pinned_too():
     # The middleware's threads start after the node's main() applied the variable.
     cpu = max(os.sched_getaffinity(0))
     script = ('import os, threading\n'
-              'from orthosis_ntsm.ros_env import request_cpu_affinity\n'
+              'from orthosis_ntsm.ros.env import request_cpu_affinity\n'
               'ok, what = request_cpu_affinity(os.environ)\n'
               'seen = []\n'
               't = threading.Thread(target=lambda: seen.append(os.sched_getaffinity(0)))\n'
@@ -129,7 +129,7 @@ def test_if_a_cpu_is_not_available_then_expect_an_error_naming_the_cpus_there_ar
 
 
 def test_if_a_node_gets_a_bad_cpu_list_then_expect_exit_2_and_one_line_naming_it():
-    done = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.trajectory_node'],
+    done = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.nodes.trajectory'],
                           capture_output=True, text=True, cwd=ROOT, timeout=60,
                           env={**os.environ, 'ORTHOSIS_CPU_AFFINITY': 'x'})
     assert done.returncode == 2

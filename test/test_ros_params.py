@@ -13,12 +13,13 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 import yaml
 
-from orthosis_ntsm import ros_params
-from orthosis_ntsm.controller_node import ControllerNode
-from orthosis_ntsm.controller_node import SPECS as CONTROLLER_SPECS
+from orthosis_ntsm.cli import params as param_files
+from orthosis_ntsm.ros import params as ros_params
+from orthosis_ntsm.nodes.controller import ControllerNode
+from orthosis_ntsm.nodes.controller import SPECS as CONTROLLER_SPECS
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.params import ParamSpec
-from orthosis_ntsm.trajectory_node import SPECS as TRAJECTORY_SPECS
+from orthosis_ntsm.core.params import ParamSpec
+from orthosis_ntsm.nodes.trajectory import SPECS as TRAJECTORY_SPECS
 
 pytestmark = pytest.mark.ros
 
@@ -105,11 +106,11 @@ def test_controller_refuses_a_bad_start_up_value(context):
                        parameter_overrides=[Parameter('gamma_s', value=2.5)])
 
 
-@pytest.mark.parametrize('name', sorted(ros_params.CONFIG_FILES))
+@pytest.mark.parametrize('name', sorted(param_files.CONFIG_FILES))
 def test_config_file_matches_the_tables(repo_root: Path, name: str):
     text = (repo_root / 'config' / name).read_text(encoding='utf-8')
-    assert text == ros_params.config_texts()[name], \
-        'regenerate with: python -m orthosis_ntsm.ros_params config'
+    assert text == param_files.config_texts()[name], \
+        'regenerate with: python -m orthosis_ntsm.ros.params config'
     specs = CONTROLLER_SPECS if name == 'controller.yaml' else TRAJECTORY_SPECS
     loaded = yaml.safe_load(text)['/**']['ros__parameters']
     assert loaded == {spec.name: spec.default for spec in specs}
@@ -133,7 +134,7 @@ def test_config_file_loads_as_a_params_file(repo_root: Path, ros_env: dict[str, 
 
 def test_parameters_page_matches_the_tables(repo_root: Path):
     text = (repo_root / 'msg_docs' / 'parameters.md').read_text(encoding='utf-8')
-    assert text == ros_params.parameters_markdown(), \
-        'regenerate with: python -m orthosis_ntsm.ros_params docs'
+    assert text == param_files.parameters_markdown(), \
+        'regenerate with: python -m orthosis_ntsm.ros.params docs'
     for spec in CONTROLLER_SPECS + TRAJECTORY_SPECS:
-        assert f'| `{spec.name}` | `{ros_params.yaml_value(spec.default)}` |' in text
+        assert f'| `{spec.name}` | `{param_files.yaml_value(spec.default)}` |' in text

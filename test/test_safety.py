@@ -8,11 +8,11 @@ import random
 import pytest
 
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.params import RANGE_OF_MOTION
-from orthosis_ntsm.safety import (check_reference, check_safety_params, ERROR, JointSample,
-                                  OK, Reason, Rejection, SAFETY_PARAMS, SafetyState,
-                                  SafetySupervisor, soft_current_bounds, TickStats,
-                                  validate_joint_state, WARN)
+from orthosis_ntsm.core.params import RANGE_OF_MOTION
+from orthosis_ntsm.core.safety import (check_reference, check_safety_params, ERROR, JointSample,
+                                       OK, Reason, Rejection, SAFETY_PARAMS, SafetyState,
+                                       SafetySupervisor, soft_current_bounds, TickStats,
+                                       validate_joint_state, WARN)
 
 LOW, HIGH = RANGE_OF_MOTION
 PERIOD = 1e-3

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from orthosis_ntsm.errors import ScenarioError
-from orthosis_ntsm.reference import SinusoidReference
+from orthosis_ntsm.core.reference import SinusoidReference
 from orthosis_sim.scenario import evaluate_number, load_scenario, scenario_names
 
 SHIPPED = ('comparison', 'dummy', 'subject1', 'subject2', 'subject3')

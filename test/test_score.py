@@ -19,10 +19,10 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-from orthosis_ntsm.bounds import finite_time_bounds
-from orthosis_ntsm.controllers import Controller
+from orthosis_ntsm.core.bounds import finite_time_bounds
+from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.score import disturbance_windows, load_run, resolve_bag, score_bag
+from orthosis_ntsm.analysis.score import disturbance_windows, load_run, resolve_bag, score_bag
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TIME_ORIGIN = 1.0

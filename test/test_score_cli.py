@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from orthosis_ntsm import score_cli
+from orthosis_ntsm.cli import score as score_cli
 from test_score import write_run
 
 REQUIRED = ('bag', 'rms_error', 'max_error', 'reach_time', 'settle_time', 'rms_current')
@@ -73,10 +73,10 @@ def test_out_writes_a_report_and_text_mode_prints_scores(capsys, bags, tmp_path)
 
 
 def test_console_entry_point_runs_as_a_process(bags):
-    done = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.score_cli', str(bags[0]),
+    done = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.cli.score', str(bags[0]),
                            '--json'], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)['law'] == 'ntsm'
-    helped = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.score_cli', '--help'],
+    helped = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.cli.score', '--help'],
                             capture_output=True, text=True, timeout=60)
     assert helped.returncode == 0 and '--gain' in helped.stdout

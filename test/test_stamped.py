@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from orthosis_ntsm.reference import SinusoidReference
-from orthosis_ntsm.stamped import Setpoint, StampBuffer
+from orthosis_ntsm.core.reference import SinusoidReference
+from orthosis_ntsm.core.stamped import Setpoint, StampBuffer
 
 
 def test_setpoint_is_exact_at_its_stamp_and_carried_after_it():

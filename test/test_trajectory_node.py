@@ -16,10 +16,10 @@ from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
-from orthosis_ntsm.reference import SinusoidReference
-from orthosis_ntsm.trajectory_node import MAX_BACKLOG
-from orthosis_ntsm.trajectory_node import MAX_BURST
-from orthosis_ntsm.trajectory_node import TrajectoryPublisher
+from orthosis_ntsm.core.reference import SinusoidReference
+from orthosis_ntsm.nodes.trajectory import MAX_BACKLOG
+from orthosis_ntsm.nodes.trajectory import MAX_BURST
+from orthosis_ntsm.nodes.trajectory import TrajectoryPublisher
 
 pytestmark = pytest.mark.ros
 

@@ -1,0 +1,540 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Offline scores of a recorded run, from the bag alone (plus its manifest when present).
+
+The tracking error is e = theta_d - theta with theta_d from ``reference`` and theta from
+``joint_states``, aligned by their header stamps: at each joint-state stamp the newest
+setpoint at or before it is carried by its Taylor terms, as the controller does (exact
+where the stamps coincide; a reference without derivatives is interpolated linearly). The
+controller's own signals (``controller_state``) are never used for e, so a bag from any
+controller, or from a real driver, is scored the same way. s = e + alpha_s |e_dot|^gamma_s
+sgn(e_dot) (eq. (15)) is computed from e and e_dot when the NTSM gains are known, from the
+run manifest or the command line.
+
+Unstamped messages (``current_command``, ``human_torque``: std_msgs/Float64) are put on the
+stamp axis through the joint states' (log time, stamp) pairs, so a bag recorded on wall
+time or on sim time gives the same axis. Disturbance windows come from ``human_torque``
+where it is recorded (its non-zero stretches; assistive when tau_h theta_dot > 0 on the
+whole, resistive otherwise), else from the manifest's scenario.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import json
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from orthosis_ntsm.bag.reader import bag_info, read_series, TopicSeries
+from orthosis_ntsm.core.bounds import finite_time_bounds
+from orthosis_ntsm.errors import BagError, OrthosisError, ParameterError
+from orthosis_ntsm.core.metrics import chattering, max_abs, rms, tracking_metrics
+from orthosis_ntsm.core.params import LAWS, NTSM_PARAMS, PID_PARAMS, validated
+from orthosis_ntsm.core.reference import carried
+from orthosis_ntsm.core.topics import (CONTROLLER_STATE, CURRENT_COMMAND, DEFAULT_JOINT,
+                                       HUMAN_TORQUE, JOINT_STATES, REFERENCE)
+
+NTSM_NAMES = tuple(spec.name for spec in NTSM_PARAMS)
+PID_NAMES = tuple(spec.name for spec in PID_PARAMS)
+GAIN_NAMES = NTSM_NAMES + PID_NAMES
+CONTROLLER_NODE = 'ntsm_controller'
+SIM_NODE = 'orthosis_sim'
+REQUIRED = (JOINT_STATES, REFERENCE)
+
+WINDOW_THRESHOLD = 0.05
+"""A human torque counts as an effort above this fraction of its peak magnitude."""
+WINDOW_MERGE_GAP = 0.3
+"""Effort stretches of one kind closer than this [s] are one window (zero-velocity dips)."""
+WINDOW_MIN_DURATION = 0.05
+"""Shorter effort stretches [s] are ignored (noise)."""
+GAP_FACTOR = 10.0
+"""A joint state farther than this many reference periods from a reference is dropped."""
+
+
+@dataclass
+class Run:
+    """The signals of one bag on the joint-state stamp axis, t = 0 at the first sample."""
+
+    bag: str
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    theta_d: np.ndarray
+    theta_d_dot: np.ndarray
+    theta_d_ddot: np.ndarray
+    e: np.ndarray
+    e_dot: np.ndarray
+    t0_stamp: float
+    """Stamp [s] of t = 0."""
+    current_t: np.ndarray | None = None
+    current: np.ndarray | None = None
+    u_raw_t: np.ndarray | None = None
+    u_raw: np.ndarray | None = None
+    """Unlimited law output from controller_state, for the current figure only."""
+    human_t: np.ndarray | None = None
+    tau_human: np.ndarray | None = None
+    windows: list[tuple[float, float, str]] = field(default_factory=list)
+    windows_source: str | None = None
+    s: np.ndarray | None = None
+    law: str | None = None
+    scenario: str | None = None
+    gains: dict[str, float] = field(default_factory=dict)
+    """Every gain known (NTSM and PID family) from the manifest and the command line."""
+    ntsm_gains: dict[str, float] | None = None
+    """The NTSM gains s and the bounds use, or None when they do not apply."""
+    gains_source: str | None = None
+    current_limit: float | None = None
+    manifest: dict[str, Any] | None = None
+    manifest_path: str | None = None
+    counts: dict[str, int] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        """Return a short name for legends: the law, else the bag's folder name."""
+        return self.law or Path(self.bag).name
+
+
+# --- locating the bag and its manifest ---------------------------------------------------
+
+
+def resolve_bag(path: str | Path) -> Path:
+    """Return the bag for ``path``: a bag folder, a bare file, or a runner's DIR (DIR/bag)."""
+    path = Path(path)
+    if (path.is_dir() and not (path / 'metadata.yaml').exists()
+            and not any(path.glob('*.mcap')) and not any(path.glob('*.db3'))
+            and (path / 'bag').is_dir()):
+        return path / 'bag'
+    return path
+
+
+def find_manifest(bag: Path) -> Path | None:
+    """Return the run manifest next to the bag (DIR/manifest.json for DIR/bag), if any."""
+    folder = bag if bag.is_dir() else bag.parent
+    for candidate in (folder / 'manifest.json', folder.parent / 'manifest.json'):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def load_manifest(path: Path) -> dict[str, Any]:
+    """Return the manifest's JSON object; raise BagError naming the file when unreadable."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise BagError(f'{path}: unreadable run manifest ({err})') from None
+    if not isinstance(data, dict):
+        raise BagError(f'{path}: run manifest is not a JSON object')
+    return data
+
+
+def _node_params(manifest: Mapping[str, Any], node: str) -> dict[str, Any]:
+    """
+    Return the parameters of ``node`` (any namespace) from the manifest, or {}.
+
+    The runner writes them under ``parameters`` keyed by the node's full name; a
+    ``nodes`` entry holding the values directly is read too.
+    """
+    result: dict[str, Any] = {}
+    for section in ('nodes', 'parameters'):
+        entries = manifest.get(section) or {}
+        if not isinstance(entries, dict):
+            continue
+        for name, params in entries.items():
+            if str(name).rstrip('/').rsplit('/', 1)[-1] == node and isinstance(params, dict):
+                inner = params.get('parameters')
+                result.update(inner if isinstance(inner, dict) else params)
+    return result
+
+
+def _number(value: Any) -> float | None:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    return number if math.isfinite(number) else None
+
+
+def manifest_law(manifest: Mapping[str, Any]) -> str | None:
+    """Return the control law of the run (ntsm, pid, pi, pd, p), or None."""
+    for value in (manifest.get('controller'), manifest.get('law'),
+                  _node_params(manifest, CONTROLLER_NODE).get('law')):
+        if isinstance(value, dict):
+            value = value.get('law')
+        if isinstance(value, str) and value in LAWS:
+            return value
+    return None
+
+
+def manifest_gains(manifest: Mapping[str, Any]) -> dict[str, float]:
+    """Return the controller's gains recorded in the manifest (NTSM and PID names)."""
+    params = _node_params(manifest, CONTROLLER_NODE)
+    gains = {name: _number(params.get(name)) for name in GAIN_NAMES}
+    return {name: value for name, value in gains.items() if value is not None}
+
+
+def manifest_settings(manifest: Mapping[str, Any]) -> dict[str, Any]:
+    """Return the controller node's parameters other than gains (filters, limit, ...)."""
+    return {k: v for k, v in _node_params(manifest, CONTROLLER_NODE).items()
+            if k not in GAIN_NAMES}
+
+
+def manifest_scenario(manifest: Mapping[str, Any]) -> str | None:
+    """Return the scenario name or path of the run, or None."""
+    value = manifest.get('scenario')
+    if isinstance(value, dict):
+        value = value.get('name') or value.get('path')
+    if not value:
+        value = _node_params(manifest, SIM_NODE).get('scenario')
+    return str(value) if value else None
+
+
+def _scenario_windows(manifest: Mapping[str, Any]) -> list[tuple[float, float, str]] | None:
+    """Return the (start, end, kind) effort windows of the manifest's scenario, in sim time."""
+    value = manifest.get('scenario')
+    if isinstance(value, dict) and isinstance(value.get('windows'), list):
+        try:
+            return [(float(w['start']), float(w['end']), str(w['kind']))
+                    for w in value['windows']]
+        except (KeyError, TypeError, ValueError):
+            pass
+    candidates = [manifest_scenario(manifest)]
+    if isinstance(value, dict) and value.get('path'):
+        candidates.insert(0, str(value['path']))
+    for name in filter(None, candidates):
+        try:
+            from orthosis_sim.scenario import load_scenario
+            scenario = load_scenario(name)
+        except (ImportError, OrthosisError, OSError):
+            continue
+        return [(float(a), float(b), str(k)) for a, b, k in scenario.windows]
+    return None
+
+
+# --- alignment ----------------------------------------------------------------------------
+
+
+def _time_axis(series: TopicSeries) -> tuple[np.ndarray, bool]:
+    """Return the header stamps [s] of a series, or its log times when unstamped."""
+    log = series.log_time.astype(np.float64) * 1e-9
+    stamp = series.stamp
+    if stamp is None or not np.all(np.isfinite(stamp)) or np.ptp(stamp) == 0.0:
+        return log, False
+    return stamp.astype(np.float64), True
+
+
+def _sorted_unique(t: np.ndarray, keep: str = 'first') -> np.ndarray:
+    """Return indices that sort ``t`` with one sample per distinct time."""
+    order = np.argsort(t, kind='stable')
+    ts = t[order]
+    if keep == 'first':
+        unique = np.concatenate(([True], ts[1:] != ts[:-1]))
+    else:
+        unique = np.concatenate((ts[1:] != ts[:-1], [True]))
+    return order[unique]
+
+
+def _derivative(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.gradient(x, t) if len(t) > 1 else np.zeros_like(x)
+
+
+def _map_log_time(log_ns: np.ndarray, js_log: np.ndarray, js_t: np.ndarray) -> np.ndarray:
+    """
+    Put log times [ns] of an unstamped topic on the joint-state time axis [s].
+
+    Between joint states the mapping is linear; before the first and after the last it
+    keeps the offset of the nearest one.
+    """
+    log = log_ns.astype(np.float64) * 1e-9
+    mapped = np.interp(log, js_log, js_t)
+    before, after = log < js_log[0], log > js_log[-1]
+    mapped[before] = log[before] - js_log[0] + js_t[0]
+    mapped[after] = log[after] - js_log[-1] + js_t[-1]
+    return mapped
+
+
+def _within(t: np.ndarray, values: np.ndarray, end: float, period: float) -> tuple:
+    keep = np.isfinite(t) & (t >= -period) & (t <= end + period) & np.isfinite(values)
+    return t[keep], values[keep]
+
+
+def align(path: str, js: TopicSeries, ref: TopicSeries) -> dict[str, Any]:
+    """Return theta, theta_d, ... of joint states with the reference interpolated at them."""
+    js_t, js_stamped = _time_axis(js)
+    ref_t, ref_stamped = _time_axis(ref)
+    notes = []
+    if js_stamped != ref_stamped:
+        js_t = js.log_time.astype(np.float64) * 1e-9
+        ref_t = ref.log_time.astype(np.float64) * 1e-9
+        notes.append('one of joint_states/reference is unstamped: aligned by log time')
+    elif not js_stamped:
+        notes.append('joint_states and reference are unstamped: aligned by log time')
+    position = js.fields['position']
+    good = np.isfinite(position) & np.isfinite(js_t)
+    if not np.any(good):
+        raise BagError(f'{path}: joint_states holds no finite position')
+    js_idx = _sorted_unique(np.where(good, js_t, np.inf))
+    js_idx = js_idx[good[js_idx]]
+    ref_pos = ref.fields['position']
+    ref_ok = np.isfinite(ref_pos) & np.isfinite(ref_t)
+    if not np.any(ref_ok):
+        raise BagError(f'{path}: reference holds no finite setpoint')
+    ref_idx = _sorted_unique(np.where(ref_ok, ref_t, np.inf), keep='last')
+    ref_idx = ref_idx[ref_ok[ref_idx]]
+    rt = ref_t[ref_idx]
+    t = js_t[js_idx]
+    period = float(np.median(np.diff(rt))) if len(rt) > 1 else 0.0
+    tol = 0.5 * period
+    inside = (t >= rt[0] - tol) & (t <= rt[-1] + tol)
+    if len(rt) > 1:
+        right = np.clip(np.searchsorted(rt, t), 1, len(rt) - 1)
+        inside &= (rt[right] - rt[right - 1]) <= max(GAP_FACTOR * period, 1e-9)
+    if np.count_nonzero(inside) < 2:
+        raise BagError(f'{path}: empty time range: joint_states '
+                       f'[{t[0]:.3f}, {t[-1]:.3f}] s and reference [{rt[0]:.3f}, {rt[-1]:.3f}] '
+                       's do not overlap')
+    kept = np.flatnonzero(inside)
+    if not np.all(inside[kept[0]:kept[-1] + 1]):
+        notes.append('joint states inside reference gaps were left out')
+    js_idx, t = js_idx[inside], t[inside]
+    theta = position[js_idx]
+    theta_dot = js.fields['velocity'][js_idx]
+    if not np.all(np.isfinite(theta_dot)):
+        theta_dot = _derivative(theta, t)
+        notes.append('joint_states has no velocity: differentiated the position')
+    ref_vel = ref.fields['velocity'][ref_idx]
+    ref_acc = ref.fields['acceleration'][ref_idx]
+    if np.all(np.isfinite(ref_vel)) and np.all(np.isfinite(ref_acc)):
+        newest = np.clip(np.searchsorted(rt, t, side='right') - 1, 0, len(rt) - 1)
+        theta_d, theta_d_dot, theta_d_ddot = carried(
+            (ref_pos[ref_idx][newest], ref_vel[newest], ref_acc[newest]), t - rt[newest])
+    else:
+        if not np.all(np.isfinite(ref_vel)):
+            ref_vel = _derivative(ref_pos[ref_idx], rt)
+            notes.append('reference has no velocities: differentiated the positions')
+        if not np.all(np.isfinite(ref_acc)):
+            ref_acc = _derivative(ref_vel, rt)
+        theta_d = np.interp(t, rt, ref_pos[ref_idx])
+        theta_d_dot = np.interp(t, rt, ref_vel)
+        theta_d_ddot = np.interp(t, rt, ref_acc)
+    return {
+        't_abs': t, 'theta': theta, 'theta_dot': theta_dot, 'theta_d': theta_d,
+        'theta_d_dot': theta_d_dot, 'theta_d_ddot': theta_d_ddot,
+        'js_log': js.log_time[js_idx].astype(np.float64) * 1e-9, 'stamped': js_stamped,
+        'notes': notes,
+    }
+
+
+# --- disturbance windows -------------------------------------------------------------------
+
+
+def disturbance_windows(t: np.ndarray, tau: np.ndarray,
+                        theta_dot: np.ndarray) -> list[tuple[float, float, str]]:
+    """
+    Return (start, end, kind) of the non-zero stretches of the human torque ``tau``.
+
+    kind is 'assistive' when tau theta_dot > 0 over the stretch on the whole (the human
+    pushes with the motion), else 'resistive'. Stretches of one kind separated by less
+    than WINDOW_MERGE_GAP (the torque vanishes where the velocity reverses) are merged.
+    """
+    tau = np.asarray(tau, dtype=float)
+    if len(tau) == 0:
+        return []
+    peak = float(np.max(np.abs(tau)))
+    if peak <= 1e-9:
+        return []
+    active = np.abs(tau) > WINDOW_THRESHOLD * peak
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], active.astype(np.int8), [0]))))
+    power = tau * np.asarray(theta_dot, dtype=float)
+    stretches = []
+    for start, stop in zip(edges[::2], edges[1::2]):
+        kind = 'assistive' if float(np.sum(power[start:stop])) > 0.0 else 'resistive'
+        if stretches and stretches[-1][2] == kind and t[start] - stretches[-1][1] < \
+                WINDOW_MERGE_GAP:
+            stretches[-1][1] = float(t[stop - 1])
+        else:
+            stretches.append([float(t[start]), float(t[stop - 1]), kind])
+    return [(a, b, k) for a, b, k in stretches if b - a >= WINDOW_MIN_DURATION]
+
+
+# --- gains ---------------------------------------------------------------------------------
+
+
+def _resolve_gains(run: Run, cli_gains: Mapping[str, float]) -> None:
+    """Fill run.gains, ntsm_gains and gains_source from the manifest and the command line."""
+    unknown = sorted(set(cli_gains) - set(GAIN_NAMES))
+    if unknown:
+        raise ParameterError(f'unknown gain {unknown[0]!r}; expected one of '
+                             + ', '.join(GAIN_NAMES))
+    validated(NTSM_PARAMS, {k: v for k, v in cli_gains.items() if k in NTSM_NAMES})
+    validated(PID_PARAMS, {k: v for k, v in cli_gains.items() if k in PID_NAMES})
+    from_manifest = manifest_gains(run.manifest) if run.manifest else {}
+    run.gains = {**from_manifest, **cli_gains}
+    sources = [name for name, used in (('manifest', from_manifest),
+                                       ('command line', cli_gains)) if used]
+    run.gains_source = ' + '.join(sources) or None
+    cli_ntsm = any(name in NTSM_NAMES for name in cli_gains)
+    has_ntsm = any(name in NTSM_NAMES for name in run.gains)
+    if not has_ntsm:
+        run.notes.append('no NTSM gains in a manifest or on the command line: '
+                         's, the reaching time and the bounds are left out')
+        return
+    if run.law not in (None, 'ntsm') and not cli_ntsm:
+        run.notes.append(f'law {run.law!r} is not NTSM: s, the reaching time and the bounds '
+                         'are left out (give --gain alpha_s=... to compute them anyway)')
+        return
+    missing = [name for name in NTSM_NAMES if name not in run.gains]
+    if missing:
+        run.notes.append('NTSM gains not given take the paper\'s values: ' + ', '.join(missing))
+    run.ntsm_gains = {name: run.gains[name] for name in NTSM_NAMES if name in run.gains}
+
+
+def _sliding_variable(e: np.ndarray, e_dot: np.ndarray, gains: Mapping[str, float]) -> np.ndarray:
+    """Return s of eq. (15) for arrays."""
+    alpha_s = float(gains.get('alpha_s', NTSM_PARAMS[0].default))
+    gamma_s = float(gains.get('gamma_s', NTSM_PARAMS[1].default))
+    return e + alpha_s * np.sign(e_dot) * np.abs(e_dot) ** gamma_s
+
+
+# --- loading -------------------------------------------------------------------------------
+
+
+def _missing_topic(path: Path, topic: str) -> BagError:
+    """Return the error for a required topic that read_series left out."""
+    info = bag_info(path)
+    for name, count in info.counts.items():
+        if name.lstrip('/') == topic or name.endswith('/' + topic):
+            if not count:
+                return BagError(f'{path}: topic {name} has no messages (empty time range)')
+    return BagError(f'{path}: missing topic {topic} (bag has {sorted(info.topics)})')
+
+
+def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
+             joint: str = DEFAULT_JOINT, manifest: str | Path | None = None) -> Run:
+    """Read a bag (and its manifest) into a :class:`Run` ready to score."""
+    bag = resolve_bag(path)
+    series = read_series(bag, None, joint)
+    for topic in REQUIRED:
+        if topic not in series:
+            raise _missing_topic(bag, topic)
+    aligned = align(str(bag), series[JOINT_STATES], series[REFERENCE])
+    t_abs = aligned['t_abs']
+    t0 = float(t_abs[0])
+    t = t_abs - t0
+    run = Run(bag=str(bag), t=t, theta=aligned['theta'], theta_dot=aligned['theta_dot'],
+              theta_d=aligned['theta_d'], theta_d_dot=aligned['theta_d_dot'],
+              theta_d_ddot=aligned['theta_d_ddot'],
+              e=aligned['theta_d'] - aligned['theta'],
+              e_dot=aligned['theta_d_dot'] - aligned['theta_dot'], t0_stamp=t0,
+              notes=list(aligned['notes']),
+              counts={name: len(s.log_time) for name, s in series.items()})
+    manifest_path = Path(manifest) if manifest else find_manifest(bag)
+    if manifest_path is not None:
+        run.manifest = load_manifest(manifest_path)
+        run.manifest_path = str(manifest_path)
+        run.law = manifest_law(run.manifest)
+        run.scenario = manifest_scenario(run.manifest)
+        run.current_limit = _number(manifest_settings(run.manifest).get('current_limit'))
+    else:
+        run.notes.append('no run manifest next to the bag')
+    period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    js_log = aligned['js_log']
+    if CURRENT_COMMAND in series:
+        cur = series[CURRENT_COMMAND]
+        ct = _map_log_time(cur.log_time, js_log, t_abs) - t0
+        run.current_t, run.current = _within(ct, cur.fields['data'], t[-1], period)
+    else:
+        run.notes.append('no current_command in the bag: current scores left out')
+    if CONTROLLER_STATE in series:
+        state = series[CONTROLLER_STATE]
+        if 'u_raw' in state.labels and state.fields['data'].ndim == 2:
+            column = state.labels.index('u_raw')
+            st = _map_log_time(state.log_time, js_log, t_abs) - t0
+            run.u_raw_t, run.u_raw = _within(st, state.fields['data'][:, column], t[-1], period)
+    if HUMAN_TORQUE in series:
+        human = series[HUMAN_TORQUE]
+        ht = _map_log_time(human.log_time, js_log, t_abs) - t0
+        run.human_t, run.tau_human = _within(ht, human.fields['data'], t[-1], period)
+        velocity = np.interp(run.human_t, t, run.theta_dot)
+        run.windows = disturbance_windows(run.human_t, run.tau_human, velocity)
+        run.windows_source = 'human_torque'
+    elif run.manifest is not None:
+        windows = _scenario_windows(run.manifest)
+        if windows is not None:
+            origin = _number(_node_params(run.manifest, SIM_NODE).get('time_origin'))
+            shift = (t0 - origin) if origin is not None and origin >= 0.0 else 0.0
+            run.windows = [(a - shift, b - shift, k) for a, b, k in windows
+                           if b - shift > 0.0 and a - shift < t[-1]]
+            run.windows_source = 'scenario'
+    if run.windows_source is None:
+        run.notes.append('no human_torque and no scenario: no disturbance windows')
+    _resolve_gains(run, dict(gains or {}))
+    if run.ntsm_gains is not None:
+        run.s = _sliding_variable(run.e, run.e_dot, run.ntsm_gains)
+    return run
+
+
+# --- scoring -------------------------------------------------------------------------------
+
+
+def score_run(run: Run) -> dict[str, Any]:
+    """Return every score of a run as a JSON-ready dict (NaN where undefined)."""
+    metrics = tracking_metrics(run.t, run.e, np.zeros(len(run.t)), s=run.s,
+                               windows=run.windows)
+    if run.current is not None and len(run.current):
+        metrics['rms_current'] = rms(run.current)
+        metrics['peak_current'] = max_abs(run.current)
+        metrics['chattering'] = chattering(run.current_t, run.current)
+    else:
+        metrics['rms_current'] = metrics['peak_current'] = metrics['chattering'] = None
+    duration = float(run.t[-1]) if len(run.t) else 0.0
+    result: dict[str, Any] = {
+        'bag': run.bag,
+        'law': run.law,
+        'scenario': run.scenario,
+        'duration': duration,
+        'samples': int(len(run.t)),
+        'rate_hz': float((len(run.t) - 1) / duration) if duration > 0 else None,
+        **metrics,
+        'e0': float(run.e[0]),
+        'edot0': float(run.e_dot[0]),
+        's0': None if run.s is None else float(run.s[0]),
+        'windows_source': run.windows_source,
+        'gains': dict(run.gains),
+        'gains_source': run.gains_source,
+        'bounds': None,
+        'reach_within_bound': None,
+        'settle_within_bound': None,
+        'manifest': run.manifest_path,
+        'topics': dict(run.counts),
+    }
+    if run.ntsm_gains is not None:
+        try:
+            bounds = finite_time_bounds(float(run.e[0]), float(run.e_dot[0]), run.ntsm_gains)
+        except (OrthosisError, ValueError, ZeroDivisionError, OverflowError) as err:
+            run.notes.append(f'bounds not computed: {err}')
+        else:
+            result['bounds'] = {**bounds.as_dict(),
+                                'gamma_s': float(finite_gains(run.ntsm_gains)['gamma_s'])}
+            for key, bound in (('reach', 'reach_time_bound'), ('settle', 'settle_time_bound')):
+                measured = result[f'{key}_time']
+                result[f'{key}_within_bound'] = (None if measured is None
+                                                 else bool(measured <= bounds.as_dict()[bound]))
+    result['notes'] = list(run.notes)
+    return result
+
+
+def finite_gains(gains: Mapping[str, float]) -> dict[str, float]:
+    """Return the full NTSM gain set: the given ones over the paper's values."""
+    return {k: float(v) for k, v in validated(NTSM_PARAMS, gains).items()}
+
+
+def score_bag(path: str | Path, gains: Mapping[str, float] | None = None,
+              joint: str = DEFAULT_JOINT) -> tuple[Run, dict[str, Any]]:
+    """Read and score one bag; return the run (for figures) and its scores."""
+    run = load_run(path, gains, joint)
+    return run, score_run(run)

@@ -1,0 +1,463 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Crash-safe rosbag2 writer on rosbags: MCAP by default, sqlite3 on request.
+
+It writes messages that are already CDR-serialized (no decode and re-encode).
+
+Crash safety (design.md section 8, issue 5). rosbags' MCAP writer keeps a 1 MiB chunk in
+memory and writes the summary, footer and metadata.yaml only at close; its sqlite3
+writer keeps every message in one transaction committed at close. So a killed recorder
+loses up to a MiB of MCAP data, or every sqlite3 message. This module swaps in two
+storage subclasses through ``Writer.STORAGE_PLUGINS``:
+
+- MCAP: a chunk is closed when it holds ``flush_period`` of log time, when it is
+  ``flush_period`` old on the monotonic clock, when it exceeds ``chunk_size`` bytes, or
+  when :meth:`BagWriter.flush` is called. Each closed chunk (with its CRC) and its
+  message indexes are flushed to the OS, so they survive a SIGKILL; ``fsync=True`` also
+  asks the disk for them (power loss).
+- sqlite3: the open transaction is committed on the same rule, with
+  ``PRAGMA synchronous=OFF`` (``FULL`` with ``fsync=True``); a committed transaction
+  survives the death of the process.
+
+metadata.yaml is written at open and rewritten at most every ``metadata_period``
+seconds while recording (custom_data ``orthosis_ntsm.closed: 'false'``), and completely
+at close (``'true'``). A killed writer leaves a bag that
+:func:`orthosis_ntsm.bag.reader.read_series` reads directly (``complete=False`` for
+MCAP) and that ``orthosis_bag_recover`` makes whole.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+import functools
+from io import BytesIO, StringIO
+import os
+from pathlib import Path
+import time
+from types import TracebackType
+from typing import Any
+from zlib import crc32
+
+from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.rosbag2.storage_mcap import (McapWriter, PendingChunk, write_record, write_string,
+                                          write_uint16, write_uint32, write_uint64)
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+from rosbags.typesys import get_typestore, Stores, TypesysError
+from rosbags.typesys.store import Typestore
+from ruamel.yaml import YAML
+
+from orthosis_ntsm.errors import BagError, ParameterError
+
+STORAGES = ('mcap', 'sqlite3')
+"""Storage identifiers, as in metadata.yaml."""
+
+CLOSED_KEY = 'orthosis_ntsm.closed'
+"""custom_data key in metadata.yaml: 'true' once the writer closed the bag."""
+
+BAG_VERSION = 9
+DEFAULT_FLUSH_PERIOD = 0.5
+DEFAULT_CHUNK_SIZE = 1 << 20
+DEFAULT_METADATA_PERIOD = 1.0
+
+
+@functools.cache
+def jazzy_typestore() -> Typestore:
+    """Return the (shared) rosbags typestore of ROS 2 Jazzy."""
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+class _FlushRule:
+    """When to make buffered data durable: by log time, wall age or explicit call."""
+
+    flush_period: float = DEFAULT_FLUSH_PERIOD
+    fsync: bool = False
+
+    def _due(self, start_ns: int, timestamp: int, opened: float) -> bool:
+        period = self.flush_period
+        return (timestamp - start_ns >= period * 1e9
+                or time.monotonic() - opened >= period)
+
+
+class CrashSafeMcapWriter(McapWriter, _FlushRule):
+    """rosbags' MCAP storage writer that closes and flushes chunks often, with CRCs."""
+
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+
+    def __init__(self, path: Path, compression: Any) -> None:
+        """Create the file, write the MCAP header and flush it."""
+        super().__init__(path, compression)
+        self.bio.flush()
+        self._opened = time.monotonic()
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        """Add one message to the pending chunk; close the chunk when it is due."""
+        chunk = self.chunk
+        self.message_start_time = min(timestamp, self.message_start_time)
+        self.message_end_time = max(timestamp, self.message_end_time)
+        self.channel_stats[connection.id] += 1
+        chunk.message_start_time = min(timestamp, chunk.message_start_time)
+        chunk.message_end_time = max(timestamp, chunk.message_end_time)
+        chunk.msgs[connection.id].append((timestamp, chunk.bio.tell()))
+        rec = BytesIO()
+        write_uint16(rec, connection.id)
+        write_uint32(rec, 0)
+        write_uint64(rec, timestamp)
+        write_uint64(rec, timestamp)
+        rec.write(data)
+        write_record(chunk.bio, 0x05, rec)
+        if (chunk.bio.tell() > self.chunk_size
+                or self._due(chunk.message_start_time, timestamp, self._opened)):
+            self.close_chunk()
+
+    def close_chunk(self) -> None:
+        """Write the pending chunk with its CRC and message indexes, then flush to the OS."""
+        chunk = self.chunk
+        if not chunk.msgs:
+            chunk.message_start_time = chunk.message_end_time = 0
+        raw = chunk.bio.getvalue()
+        compressed = self.compressor(raw)
+        rec = BytesIO()
+        write_uint64(rec, chunk.message_start_time)
+        write_uint64(rec, chunk.message_end_time)
+        write_uint64(rec, len(raw))
+        write_uint32(rec, crc32(raw))
+        write_string(rec, self.compression)
+        write_uint64(rec, len(compressed))
+        rec.write(compressed)
+        chunk_start = self.bio.tell()
+        write_record(self.bio, 0x06, rec)
+        chunk_end = self.bio.tell()
+
+        offsets: list[tuple[int, int]] = []
+        for cid, msgs in chunk.msgs.items():
+            offsets.append((cid, self.bio.tell()))
+            rec = BytesIO()
+            write_uint16(rec, cid)
+            write_uint32(rec, len(msgs) * 16)
+            for stamp, offset in msgs:
+                write_uint64(rec, stamp)
+                write_uint64(rec, offset)
+            write_record(self.bio, 0x07, rec)
+
+        rec = BytesIO()
+        write_uint64(rec, chunk.message_start_time)
+        write_uint64(rec, chunk.message_end_time)
+        write_uint64(rec, chunk_start)
+        write_uint64(rec, chunk_end - chunk_start)
+        write_uint32(rec, len(offsets) * 10)
+        for cid, offset in offsets:
+            write_uint16(rec, cid)
+            write_uint64(rec, offset)
+        write_uint64(rec, self.bio.tell() - chunk_end)
+        write_string(rec, self.compression)
+        write_uint64(rec, len(compressed))
+        write_uint64(rec, len(raw))
+        self.chunks.append(rec)
+
+        self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+        self.bio.flush()
+        if self.fsync:
+            os.fsync(self.bio.fileno())
+        self._opened = time.monotonic()
+
+    def flush(self) -> None:
+        """Close the pending chunk, if it holds anything."""
+        if self.chunk.bio.tell():
+            self.close_chunk()
+
+
+class CrashSafeSqlite3Writer(Sqlite3Writer, _FlushRule):
+    """rosbags' sqlite3 storage writer that commits often instead of only at close."""
+
+    def __init__(self, path: Path, compression: Any) -> None:
+        """Create the database and commit its schema."""
+        super().__init__(path, compression)
+        self.conn.execute(f'PRAGMA synchronous={"FULL" if self.fsync else "OFF"}')
+        self.conn.commit()
+        self._opened = time.monotonic()
+        self._start_ns: int | None = None
+
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        """Add a topic and commit it, so a killed writer still names its topics."""
+        super().add_connection(connection, offered_qos_profiles)
+        self.flush()
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        """Insert one message; commit when due."""
+        super().write(connection, timestamp, data)
+        if self._start_ns is None:
+            self._start_ns = timestamp
+        if self._due(self._start_ns, timestamp, self._opened):
+            self.flush()
+
+    def flush(self) -> None:
+        """Commit the open transaction."""
+        self.conn.commit()
+        self._opened = time.monotonic()
+        self._start_ns = None
+
+
+class _Writer(Writer):
+    """rosbags Writer with the crash-safe storages."""
+
+    STORAGE_PLUGINS = {
+        StoragePlugin.SQLITE3: CrashSafeSqlite3Writer,
+        StoragePlugin.MCAP: CrashSafeMcapWriter,
+    }
+
+
+def qos_yaml(profiles: Sequence[Qos]) -> str:
+    """Return offered_qos_profiles as rosbag2 version 9 writes them (YAML text)."""
+    stream = StringIO()
+    yaml = YAML(typ='safe')
+    yaml.default_flow_style = False
+    yaml.dump(dump_qos_v9(list(profiles)), stream)
+    return stream.getvalue().strip() if profiles else ''
+
+
+class BagWriter:
+    """
+    Write CDR-serialized messages to a new rosbag2 bag folder, crash-safely.
+
+    Use it as a context manager, or call :meth:`open` and :meth:`close`::
+
+        with BagWriter('run1') as bag:
+            conn = bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState', qos)
+            bag.write(conn, time_ns, cdr_bytes)
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        storage: str = 'mcap',
+        *,
+        flush_period: float = DEFAULT_FLUSH_PERIOD,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        metadata_period: float = DEFAULT_METADATA_PERIOD,
+        fsync: bool = False,
+        typestore: Typestore | None = None,
+    ) -> None:
+        """Prepare a writer for the bag folder path (which must not exist yet)."""
+        if storage not in STORAGES:
+            raise ParameterError(f'storage must be one of {STORAGES}, got {storage!r}')
+        if not flush_period > 0.0:
+            raise ParameterError(f'flush_period must be > 0 s, got {flush_period}')
+        if not chunk_size > 0:
+            raise ParameterError(f'chunk_size must be > 0 bytes, got {chunk_size}')
+        self.path = Path(path)
+        self.storage = storage
+        self.flush_period = float(flush_period)
+        self.chunk_size = int(chunk_size)
+        self.metadata_period = float(metadata_period)
+        self.fsync = bool(fsync)
+        self.typestore = typestore or jazzy_typestore()
+        plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+        try:
+            self._writer = _Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)
+        except WriterError as err:
+            raise BagError(f'{self.path}: cannot create bag: {err}') from None
+        self._connections: dict[str, Connection] = {}
+        self._metadata_written = 0.0
+        self._open = False
+
+    @property
+    def connections(self) -> dict[str, Connection]:
+        """Return topic name -> connection, for the topics added so far."""
+        return dict(self._connections)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Return topic name -> number of messages written."""
+        return {topic: self._writer.counts[conn.id]
+                for topic, conn in self._connections.items()}
+
+    def open(self) -> None:
+        """Create the bag folder and its storage file, and write a first metadata.yaml."""
+        try:
+            self._writer.open()
+        except (WriterError, OSError) as err:
+            raise BagError(f'{self.path}: cannot create bag: {err}') from None
+        storage = self._writer.storage
+        assert storage is not None
+        storage.flush_period = self.flush_period
+        storage.fsync = self.fsync
+        if isinstance(storage, CrashSafeMcapWriter):
+            storage.chunk_size = self.chunk_size
+        else:
+            storage.conn.execute(f'PRAGMA synchronous={"FULL" if self.fsync else "OFF"}')
+        self._open = True
+        self._write_metadata()
+
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> Connection:
+        """Add a topic with its message type and the publishers' offered QoS profiles."""
+        if not self._open:
+            raise BagError(f'{self.path}: bag is not open')
+        if topic in self._connections:
+            raise BagError(f'{self.path}: topic {topic} was added already')
+        try:
+            conn = self._writer.add_connection(
+                topic, msgtype, typestore=self.typestore, serialization_format='cdr',
+                offered_qos_profiles=list(qos))
+        except (WriterError, TypesysError, KeyError) as err:
+            raise BagError(f'{self.path}: cannot add topic {topic} ({msgtype}): {err}') from None
+        self._connections[topic] = conn
+        self._write_metadata()
+        return conn
+
+    def write(self, topic: str | Connection, timestamp: int, data: bytes | memoryview) -> None:
+        """Write one CDR-serialized message with its log time [ns]."""
+        conn = self._connections[topic] if isinstance(topic, str) else topic
+        self._writer.write(conn, int(timestamp), data)
+        if time.monotonic() - self._metadata_written >= self.metadata_period:
+            self._write_metadata()
+
+    def flush(self) -> None:
+        """Make everything written so far durable (chunk closed / transaction committed)."""
+        if not self._open:
+            return
+        storage = self._writer.storage
+        assert storage is not None
+        storage.flush()
+        if time.monotonic() - self._metadata_written >= self.metadata_period:
+            self._write_metadata()
+
+    def close(self) -> None:
+        """Close the storage and write the final metadata.yaml."""
+        if not self._open:
+            return
+        self._open = False
+        self._writer.set_custom_data(CLOSED_KEY, 'true')
+        self._writer.close()
+
+    def abort(self) -> None:
+        """Stop writing without the final summary (what a crash would leave, but flushed)."""
+        if not self._open:
+            return
+        self._open = False
+        storage = self._writer.storage
+        if storage is not None:
+            storage.flush()
+        self._writer.abort()
+
+    def _write_metadata(self) -> None:
+        """Write metadata.yaml for what has been written so far (closed: 'false')."""
+        writer = self._writer
+        storage = writer.storage
+        assert storage is not None
+        counts = writer.counts
+        count = sum(counts.values())
+        start = writer.min_timestamp if count else 0
+        duration = max(0, writer.max_timestamp - writer.min_timestamp) if count else 0
+        info = {
+            'version': writer.version,
+            'storage_identifier': self.storage,
+            'relative_file_paths': [storage.path.name],
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {
+                    'topic_metadata': {
+                        'name': conn.topic,
+                        'type': conn.msgtype,
+                        'serialization_format': 'cdr',
+                        'offered_qos_profiles': dump_qos_v9(
+                            conn.ext.offered_qos_profiles
+                            if isinstance(conn.ext, ConnectionExtRosbag2) else []),
+                        'type_description_hash': conn.digest,
+                    },
+                    'message_count': counts[conn.id],
+                }
+                for conn in writer.connections
+            ],
+            'compression_format': '',
+            'compression_mode': '',
+            'files': [{
+                'path': storage.path.name,
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'duration': {'nanoseconds': duration},
+                'message_count': count,
+            }],
+            'custom_data': {**writer.custom_data, CLOSED_KEY: 'false'},
+            'ros_distro': 'rosbags',
+        }
+        yaml = YAML(typ='safe')
+        yaml.default_flow_style = False
+        stream = StringIO()
+        yaml.dump({'rosbag2_bagfile_information': info}, stream)
+        tmp = writer.metapath.with_suffix('.yaml.tmp')
+        tmp.write_text(stream.getvalue(), 'utf8')
+        tmp.replace(writer.metapath)
+        self._metadata_written = time.monotonic()
+
+    def __enter__(self) -> BagWriter:
+        """Open the bag."""
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc_val: BaseException | None,
+        exc_tb: TracebackType | None,
+    ) -> None:
+        """Close the bag; on an exception keep what was flushed (like a crash would)."""
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+CONTROLLER_STATE_LABELS = ('e', 'e_dot', 's', 'u_raw', 'u')
+"""Labels of the synthetic controller_state made by :func:`sample_messages`."""
+
+
+def sample_messages(t: float, i: int, typestore: Typestore | None = None,
+                    names: Sequence[str] = ('knee',)) -> dict[str, bytes]:
+    """
+    Return CDR bytes of one synthetic message per contract topic, for time t [s].
+
+    Values are smooth functions of t (theta = pi/4 + pi/6 sin t, ...) and i, so that a
+    reader can be checked exactly; used by the tests, the bench and the crash tests.
+    """
+    import math
+
+    import numpy as np
+
+    store = typestore or jazzy_typestore()
+    types = store.types
+    sec = math.floor(t)
+    stamp = types['builtin_interfaces/msg/Time'](sec=sec, nanosec=round((t - sec) * 1e9) % 10**9)
+    header = types['std_msgs/msg/Header'](stamp=stamp, frame_id='')
+    theta = math.pi / 4 + math.pi / 6 * math.sin(t)
+    count = len(names)
+    js = types['sensor_msgs/msg/JointState'](
+        header=header, name=list(names),
+        position=np.full(count, theta), velocity=np.full(count, math.pi / 6 * math.cos(t)),
+        effort=np.full(count, 0.001 * i))
+    point = types['trajectory_msgs/msg/JointTrajectoryPoint'](
+        positions=np.array([theta + 0.01]), velocities=np.array([math.cos(t)]),
+        accelerations=np.array([-math.sin(t)]), effort=np.zeros(0),
+        time_from_start=types['builtin_interfaces/msg/Duration'](sec=0, nanosec=0))
+    ref = types['trajectory_msgs/msg/JointTrajectory'](
+        header=header, joint_names=list(names[-1:]), points=[point])
+    f64 = types['std_msgs/msg/Float64']
+    dim = types['std_msgs/msg/MultiArrayDimension']
+    layout = types['std_msgs/msg/MultiArrayLayout'](
+        dim=[dim(label=label, size=1, stride=1) for label in CONTROLLER_STATE_LABELS],
+        data_offset=0)
+    state = types['std_msgs/msg/Float64MultiArray'](
+        layout=layout, data=np.array([0.01, 0.1, 0.2, float(i), 0.5 * i]))
+    msgs = {
+        'joint_states': js,
+        'reference': ref,
+        'current_command': f64(data=float(i)),
+        'controller_state': state,
+        'human_torque': f64(data=math.sin(0.5 * t)),
+    }
+    return {topic: bytes(store.serialize_cdr(msg, msg.__msgtype__))
+            for topic, msg in msgs.items()}

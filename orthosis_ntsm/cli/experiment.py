@@ -1,0 +1,363 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``orthosis_experiment``: run the four-node graph on a scenario and leave a bag behind.
+
+It starts ``orthosis_sim``, ``ntsm_controller`` (``autostart:=true``),
+``trajectory_publisher`` and ``bag_recorder`` (writing ``DIR/bag``) as separate OS
+processes, each in its own process group, with LOCALHOST discovery and a fresh
+``ROS_DOMAIN_ID``. It waits for the graph to connect (on graph events, see
+:mod:`orthosis_ntsm.runner.graph`), calls the simulator's ``~/start``, runs for the
+duration (lock-step: until the simulator's /diagnostics status says it reached
+``duration``; real time: wall seconds), reads every node's parameters from the live
+nodes, stops the nodes (SIGINT, then SIGTERM, then SIGKILL; the recorder last, so the bag
+is complete), and writes
+``DIR/manifest.json``. A node that dies ends the run: the runner names it, tears the
+rest down, keeps the bag and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+from pathlib import Path
+import random
+import sys
+from typing import Sequence
+
+from orthosis_ntsm.bag import manifest as runner_manifest
+from orthosis_ntsm.errors import OrthosisError
+from orthosis_ntsm.core.params import LAWS
+from orthosis_ntsm.ros.env import localhost_env
+from orthosis_ntsm.ros.env import CPU_AFFINITY_VARIABLE
+from orthosis_ntsm.ros.env import parse_cpu_list
+from orthosis_ntsm.ros.env import RT_PRIORITY_VARIABLE
+from orthosis_ntsm.runner.procs import NodeSpec
+
+TIME_ORIGIN = 1.0
+"""Sim time of the start in lock-step [s] (doc/lockstep.md)."""
+
+NODE_KEYS = {
+    'sim': ('orthosis_sim', 'orthosis_ntsm.nodes.simulator'),
+    'controller': ('ntsm_controller', 'orthosis_ntsm.nodes.controller'),
+    'trajectory': ('trajectory_publisher', 'orthosis_ntsm.nodes.trajectory'),
+    'recorder': ('bag_recorder', 'orthosis_ntsm.nodes.recorder'),
+}
+"""Node key -> (executable = node name, module with main())."""
+
+RECORDER_OUTPUT = 'output'
+"""The recorder's parameter naming the bag folder."""
+
+CONTROLLER_STALL_TIMEOUT = 2.0
+"""
+Lock-step: the controller's wall-clock stall watchdog [s].
+
+Its default (30 ms) suits a graph running at real-time speed; a lock-step graph of four
+Python processes on two cores pauses longer than that now and then (scheduling, garbage
+collection), and a latched FAULT would zero the rest of the run. The simulator's own
+``stall_timeout`` (0.2 s) already recovers lost messages, and a dead simulator is seen
+by the runner at once. Override with ``--param controller.stall_timeout:=S``.
+"""
+
+CONTROLLER_STATE_TIMEOUT = 0.03
+"""
+Real time: the controller's state watchdog [s].
+
+Its default (10 ms, ten periods) is what a lone controller should use; with four Python
+nodes at 1 kHz on two cores the simulator's joint states sometimes come 10-30 ms apart,
+and a soak latched FAULT (stale_state) within a minute at 10 ms (and, less often, at
+30 ms). 30 ms still gives 0 A within the 50 ms of a dead simulator
+(test/test_fault_injection.py uses the same value).
+Override with ``--param controller.state_timeout:=S``.
+"""
+
+REFERENCE_RATE_HZ = 100.0
+"""
+The trajectory's publishing rate [Hz] in the runner's graph (the node's own default is 1 kHz).
+
+The controller evaluates the newest setpoint at its tick time by its Taylor terms
+(theta_d, theta_d_dot, theta_d_ddot), so 10 ms between setpoints costs, for the paper's
+sinusoid (A = pi/6, omega = 1 rad/s), at most A omega^3 h^3 / 6 = 9e-8 rad in theta_d,
+2.6e-5 rad/s in theta_d_dot and 5e-3 rad/s^2 in theta_d_ddot. It saves 900 messages a
+second to the controller and the recorder (and, in real time, 900 wake-ups of the
+trajectory node): on two cores the graph is bound by context switches, and this took about
+a fifth of the CPU time in real time and lock-step from 1.23x to 1.4x real time.
+Lock-step stays deterministic (the controller waits for a setpoint stamped at or after its
+tick and uses the newest at or before it), and
+``closed_loop.simulate(..., reference_rate_hz=REFERENCE_RATE_HZ)`` models the same graph.
+Override with ``--param trajectory.rate_hz:=1000``.
+"""
+
+TRAJECTORY_LEAD = 0.1
+"""
+Lock-step: the trajectory publisher's ``lead`` [s], how far ahead of /clock it publishes.
+
+It takes /clock in 10 ms batches of wall time (trajectory_node.LOCKSTEP_PACE), in which a
+run at 2-3x moves 20-30 ms of sim time; 0.1 s of setpoints ahead (ten at 100 Hz) keeps the
+controller from waiting for one. The setpoints are those of a run without the lead, so
+the numbers do not change.
+"""
+
+RECORDER_LEAD = 0.08
+"""
+Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
+
+The writers keep the last 100 samples (ros_qos.DATA_DEPTH, 0.1 s at 1 kHz); a recorder
+that falls further behind in receiving loses the oldest. The simulator holds a command
+while it is more than 80 ms of sim time ahead of the recorder's ``recorder_progress``:
+eight of the recorder's 10 ms batches (0.25 s with the earlier depth of 1000; lock-step
+speed the same within noise, 2.60-2.69x in three runs).
+"""
+
+DEFAULT_RT_PRIORITY = 50
+"""
+SCHED_FIFO priority of the control loop's nodes (ros2_control's default for its loop).
+
+Real time, the simulator and the controller: measured on the 2-core machine, 30 s at
+1 kHz, before REALTIME_TICKS (free-running timers, timed at an observer node), with normal
+scheduling 10-22 ticks came more than 5 ms late and the state -> command latency was p50
+0.3-0.6 ms, p99 2.6 ms; with priority 50, 1-10 ticks and p99 1.0-2.3 ms.
+
+Lock-step, the simulator, the controller and the trajectory: a period is a chain of
+wake-ups (command -> simulator -> joint_states and /clock -> controller -> command), and
+under normal scheduling each waits its turn behind the recorder. The recorder stays at
+normal scheduling and the simulator paces itself by its progress (RECORDER_LEAD): without
+that pacing the loop at priority 50 starved the recorder, which lost 3-12 % of the
+messages in 3 of 4 runs (the writers' keep-last history moved on). Measured with
+bench_lockstep.py (20 s of dummy, bags complete): priority 50 2.12-2.65x real time in 11
+of 17 runs and 1.64-1.99x in the others, normal scheduling 1.50-1.76x in 3 runs
+interleaved with 3 of those.
+"""
+
+REALTIME_TICKS: dict[str, dict[str, float]] = {
+    'sim': {'tick_offset': 0.0, 'tick_spin': 3e-4},
+    'controller': {'tick_offset': 6e-4, 'tick_spin': 3e-4},
+}
+"""
+Real time: where the simulator's and the controller's 1 kHz ticks fall (ros_ticker).
+
+The simulator ticks on whole milliseconds of the wall clock and the controller 0.6 ms
+later, after the state of the same millisecond has arrived in nearly every period (the
+controller handled it p50 0.27 ms, p98 0.55 ms after its stamp; a later one waits a
+period). Both wake 0.3 ms early and busy-wait to the tick, taking their inputs meanwhile.
+Measured with bench_realtime.py, interleaved runs of 20 s on the 2-core VM:
+
+- grid, no spin: tick p50 0.14-0.18 ms after its grid time, p99 0.37-0.42 ms; period
+  p99 |error| 0.42-0.44 ms; joint_states -> current_command latency p50 0.87-0.92 ms,
+  p99 1.38-1.41 ms;
+- grid and 0.3 ms spin: tick p50 3 us after its grid time, p99 0.10-0.18 ms; period
+  p99 |error| 0.25-0.39 ms; latency p50 0.71-0.73 ms, p99 1.02-1.27 ms;
+- the timers before (free phase, a plain rclpy timer): period p99 |error| 0.30-0.44 ms.
+
+With 0.5 ms of spin (five runs) the period p99 |error| was 47-197 us and the latency p99
+0.84-1.37 ms: no clear gain for 0.2 ms more CPU per tick in each node. The busy-wait
+costs CPU: with 0.3 ms the graph took 1.4 cores instead of 1.0. What is left of the
+period error is ticks the platform held back: a bare loop sharing the machine with the
+graph at the same priority was more than 0.1 ms late in 0.8-1.4 % of its periods.
+"""
+
+RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}
+"""Per mode, the nodes that get ``--rt-priority``."""
+
+
+def parse_param(text: str) -> tuple[str, str, str]:
+    """
+    Parse ``[node.]name:=value`` into (node key, name, value).
+
+    The node defaults to the controller; it may be a key (sim, controller, trajectory,
+    recorder) or a node name.
+    """
+    name, found, value = text.partition(':=')
+    if not found:
+        name, found, value = text.partition('=')
+    if not found or not name:
+        raise argparse.ArgumentTypeError(f'expected [node.]name:=value, got {text!r}')
+    node, dot, bare = name.rpartition('.')
+    if not dot:
+        return 'controller', name, value
+    return node_key(node, text), bare, value
+
+
+def parse_affinity(text: str) -> tuple[str, str]:
+    """Parse ``node:cpus`` (``controller:1``, ``sim:2-3``) into (node key, CPU list)."""
+    node, found, cpus = text.partition(':')
+    if not found or not node or not cpus:
+        raise argparse.ArgumentTypeError(f'expected node:cpus, got {text!r}')
+    try:
+        parse_cpu_list(cpus)
+    except OrthosisError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return node_key(node, text), cpus
+
+
+def node_key(node: str, text: str) -> str:
+    """Return the key of ``node`` (a key or a node name) named in ``text``."""
+    for key, (exe, _module) in NODE_KEYS.items():
+        if node in (key, exe):
+            return key
+    raise argparse.ArgumentTypeError(
+        f'unknown node {node!r} in {text!r}; use one of {", ".join(NODE_KEYS)}')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of ``orthosis_experiment``."""
+    parser = argparse.ArgumentParser(
+        prog='orthosis_experiment',
+        description='Run the simulator, controller, trajectory and recorder nodes on a '
+                    'scenario and leave DIR/bag and DIR/manifest.json.')
+    parser.add_argument('--scenario',
+                        help='scenario name (config/scenarios/) or path to a scenario file '
+                             '(required unless --compare, which defaults to comparison)')
+    parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                        help='lockstep: sim time, deterministic; realtime: wall clock')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='run length [s] (default: the scenario duration)')
+    parser.add_argument('--out', required=True, type=Path, help='output folder DIR')
+    parser.add_argument('--rt-priority', type=int, default=DEFAULT_RT_PRIORITY,
+                        choices=range(0, 100), metavar='{0..99}',
+                        help='SCHED_FIFO priority of the simulator and controller (in '
+                             'lock-step also of the trajectory publisher) '
+                             f'(default {DEFAULT_RT_PRIORITY}, as ros2_control; 0 = normal '
+                             'scheduling; without the permission the nodes say so and run on)')
+    parser.add_argument('--cpu-affinity', action='append', default=[], type=parse_affinity,
+                        metavar='NODE:CPUS',
+                        help='CPUs a node runs on (repeatable; e.g. controller:1 or sim:2-3), '
+                             'as ros2_control\'s cpu_affinity: for cores kept free of other '
+                             'work (isolcpus)')
+    parser.add_argument('--controller', choices=LAWS, default='ntsm', help='control law')
+    parser.add_argument('--param', action='append', default=[], type=parse_param,
+                        metavar='[NODE.]NAME:=VALUE',
+                        help='set a node parameter (repeatable); NODE is sim, controller '
+                             '(default), trajectory or recorder')
+    parser.add_argument('--namespace', default='', help='namespace of all four nodes')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS_DOMAIN_ID of the run (default: a fresh random one, 1..100)')
+    parser.add_argument('--compare', action='store_true',
+                        help='run the scenario (default: comparison) for P, PI, PD, PID and '
+                             'NTSM in lock-step, one run each in DIR/<law>, and write the '
+                             'Fig. 15 table (DIR/comparison.md) and figures (DIR/report)')
+    return parser
+
+
+def fresh_domain_id() -> int:
+    """Return a random domain id in 1..100 other than the caller's own."""
+    own = os.environ.get('ROS_DOMAIN_ID', '0')
+    choices = [i for i in range(1, 101) if str(i) != own]
+    return random.SystemRandom().choice(choices)
+
+
+def node_env(domain_id: int) -> dict[str, str]:
+    """Return the environment of every node: LOCALHOST discovery, the run's domain."""
+    env = localhost_env(os.environ, domain_id)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[NodeSpec]:
+    """
+    Return the four nodes' specs: recorder first, so it hears the run from its start.
+
+    The bag goes to ``args.out/bag``; with ``args.out`` None the recorder picks its folder.
+    """
+    sim_time = args.mode == 'lockstep'
+    common = {'use_sim_time': 'true' if sim_time else 'false'}
+    affinity = dict(args.cpu_affinity)
+    ref = scenario.reference
+    ticks = {key: {name: repr(value) for name, value in timing.items()}
+             for key, timing in REALTIME_TICKS.items()}
+    params: dict[str, dict[str, str]] = {
+        'recorder': {**common, **({RECORDER_OUTPUT: str(args.out / 'bag')}
+                                  if args.out is not None else {})},
+        'sim': {'mode': args.mode, 'scenario': str(scenario.source or args.scenario),
+                'time_origin': repr(TIME_ORIGIN), 'duration': repr(duration),
+                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else ticks['sim'])},
+        'controller': {**common, 'autostart': 'true', 'law': args.controller,
+                       **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
+                          else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT),
+                                **ticks['controller']}),
+                       'current_limit': repr(float(scenario.current_limit)),
+                       'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz))},
+        'trajectory': {**common,
+                       'rate_hz': repr(REFERENCE_RATE_HZ),
+                       **({'lead': repr(TRAJECTORY_LEAD)} if sim_time else {}),
+                       'time_origin': repr(TIME_ORIGIN) if sim_time else '-1.0',
+                       **{key: repr(float(ref[key])) for key in
+                          ('mean', 'amplitude', 'frequency', 'smooth_start') if key in ref}},
+    }
+    for key, name, value in args.param:
+        params[key][name] = value
+    specs = []
+    for key in ('recorder', 'sim', 'controller', 'trajectory'):
+        exe, module = NODE_KEYS[key]
+        ros_args = []
+        if args.namespace:
+            ros_args += ['-r', f'__ns:=/{args.namespace.strip("/")}']
+        for name, value in params[key].items():
+            ros_args += ['-p', f'{name}:={value}']
+        env = ({RT_PRIORITY_VARIABLE: str(args.rt_priority)}
+               if key in RT_NODES[args.mode] and args.rt_priority > 0 else {})
+        if key in affinity:
+            env[CPU_AFFINITY_VARIABLE] = affinity[key]
+        specs.append(NodeSpec(key, exe, module, ros_args, env))
+    return specs
+
+
+def _log(text: str) -> None:
+    print(f'[orthosis_experiment] {text}', flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run one experiment; return the exit code (0 ok, 1 failed)."""
+    from orthosis_sim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    duration = float(scenario.duration if args.duration is None else args.duration)
+    if not duration > 0.0:
+        raise OrthosisError(f'--duration must be > 0, got {duration!r}')
+    if (args.out / 'bag').exists():
+        raise OrthosisError(f'{args.out / "bag"} exists already; choose a new --out')
+    domain_id = fresh_domain_id() if args.domain_id is None else args.domain_id
+    if not 0 <= domain_id <= 232:
+        raise OrthosisError(f'--domain-id must lie in [0, 232], got {domain_id}')
+    log_dir = args.out / 'logs'
+    log_dir.mkdir(parents=True, exist_ok=True)
+    os.environ.update(localhost_env(os.environ, domain_id))   # the runner's participant too
+    os.environ.pop('ROS_STATIC_PEERS', None)
+    from orthosis_ntsm.runner.session import Session
+
+    specs = node_specs(args, scenario, duration)
+    manifest = runner_manifest.start_manifest(args, scenario, duration, domain_id)
+    _log(f'scenario {scenario.name!r} ({scenario.source}), {args.mode}, {duration:g} s, '
+         f'law {args.controller}, ROS_DOMAIN_ID={domain_id}, out {args.out}')
+    session = Session(args, specs, node_env(domain_id), log_dir, duration, _log)
+    code = session.run(manifest)
+    manifest['end_time'] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+    runner_manifest.write(args.out / 'manifest.json', manifest)
+    _log(f'wrote {args.out / "manifest.json"}')
+    if code == 0:
+        runner_manifest.print_summary(args.out / 'bag', scenario, _log)
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``orthosis_experiment``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.scenario is None and not args.compare:
+        parser.error('--scenario is required (or give --compare)')
+    try:
+        if args.compare:
+            from orthosis_ntsm.cli.compare import run_comparison
+            run_comparison(args.out, args.duration, scenario=args.scenario or 'comparison',
+                           log=_log)
+            print((args.out / 'comparison.md').read_text(), end='')
+            return 0
+        return run(args)
+    except OrthosisError as exc:
+        print(f'orthosis_experiment: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

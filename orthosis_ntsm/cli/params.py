@@ -1,0 +1,159 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Generate ``config/*.yaml`` and ``msg_docs/parameters.md`` from the nodes' ParamSpec tables.
+
+``python -m orthosis_ntsm.cli.params config|docs [--check]``; test/test_ros_params.py checks
+that the files in the tree are current.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from orthosis_ntsm.core.params import ParamSpec
+from orthosis_ntsm.core.params import Value
+from orthosis_ntsm.ros.params import constraints_text
+
+
+def yaml_value(value: Value) -> str:
+    """Return ``value`` as a YAML scalar that rcl reads back with the same ROS type."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, int):
+        return str(value)
+    return "'" + str(value).replace("'", "''") + "'"
+
+
+def yaml_text(specs: Sequence[ParamSpec], title: str) -> str:
+    """
+    Return a ``/**: ros__parameters:`` parameter file holding the defaults of ``specs``.
+
+    Each entry is preceded by a comment with its meaning, unit and range.
+    """
+    lines = [f'# {title}',
+             '# Generated from the ParamSpec tables: python -m orthosis_ntsm.cli.params config',
+             '# (test/test_ros_params.py checks that this file matches them).',
+             '/**:', '  ros__parameters:']
+    for spec in specs:
+        unit = f' [{spec.unit}]' if spec.unit else ''
+        lines.append(f'    # {spec.description}{unit}; {constraints_text(spec)}')
+        lines.append(f'    {spec.name}: {yaml_value(spec.default)}')
+    return '\n'.join(lines) + '\n'
+
+
+def markdown_table(specs: Sequence[ParamSpec]) -> str:
+    """Return a markdown table: name, default, unit, range, meaning."""
+    rows = ['| name | default | unit | range | meaning |', '|---|---|---|---|---|']
+    for spec in specs:
+        text = 'true or false' if isinstance(spec.default, bool) else spec.range_text()
+        meaning = spec.description.replace('|', '\\|')
+        rows.append(f'| `{spec.name}` | `{yaml_value(spec.default)}` | {spec.unit or "-"} '
+                    f'| {text} | {meaning} |')
+    return '\n'.join(rows) + '\n'
+
+
+RECORDER_ROWS: tuple[tuple[str, str, str, str, str], ...] = (
+    ('output', "''", '-', 'a folder path', "bag folder; '' = rosbag2_<local time> here"),
+    ('storage', "'mcap'", '-', 'one of mcap, sqlite3', 'rosbag2 storage plugin'),
+    ('topics', 'the contract topics', '-', 'topic names',
+     'topics to record, resolved in the node\'s namespace (joint_states, reference, '
+     'current_command, controller_state, human_torque, /clock)'),
+    ('poll_period', '0.1', 's', '> 0', 'graph poll period for new publishers (steady clock)'),
+    ('flush_period', '0.5', 's', '> 0', 'flush to disk at least this often (steady clock)'),
+    ('fsync', 'false', '-', 'true or false', 'fsync after each flush'),
+)
+"""bag_recorder's parameters, read from orthosis_ntsm/nodes/recorder.py (it declares them
+itself); test/test_msg_docs.py checks the names and defaults against the live node."""
+
+
+def node_tables() -> dict[str, Sequence[ParamSpec]]:
+    """Return ``{executable: specs}`` of the nodes whose parameters come from ParamSpecs."""
+    from orthosis_ntsm.nodes import controller as controller_node
+    from orthosis_ntsm.nodes import trajectory as trajectory_node
+    tables: dict[str, Sequence[ParamSpec]] = {
+        controller_node.NODE_NAME: controller_node.SPECS,
+        trajectory_node.NODE_NAME: trajectory_node.SPECS,
+    }
+    try:
+        from orthosis_ntsm.nodes import simulator as sim_node
+    except ImportError:  # the simulator is optional for the controller's users
+        return tables
+    tables[sim_node.NODE_NAME] = sim_node.SIM_PARAMS
+    return tables
+
+
+def parameters_markdown() -> str:
+    """Return msg_docs/parameters.md: every node's parameters with default, unit, range."""
+    parts = [
+        '# Parameters\n',
+        'Every node also has rclpy\'s `use_sim_time` (bool, default `false`; the experiment '
+        'runner sets it `true` on every node but the simulator in lock-step mode).',
+        'Ranges: `[a, b]` closed, `(a, b)` open; a value outside is refused with the reason '
+        'and the old value stays. The ROS descriptor carries the same range '
+        '(`ros2 param describe`), the description and the unit.',
+        '',
+        'Generated from the ParamSpec tables by `python -m orthosis_ntsm.cli.params docs`; '
+        'test/test_ros_params.py checks this page against them.\n',
+    ]
+    for node, specs in node_tables().items():
+        parts.append(f'## {node}\n')
+        parts.append(markdown_table(specs))
+    parts.append('## bag_recorder\n')
+    rows = ['| name | default | unit | range | meaning |', '|---|---|---|---|---|']
+    for name, default, unit, allowed, meaning in RECORDER_ROWS:
+        rows.append(f'| `{name}` | `{default}` | {unit} | {allowed} | {meaning} |')
+    parts.append('\n'.join(rows) + '\n')
+    return '\n'.join(parts)
+
+
+CONFIG_FILES = {
+    'controller.yaml': ('ntsm_controller', 'ntsm_controller parameters (orthosis_ntsm)'),
+    'trajectory.yaml': ('trajectory_publisher',
+                        'trajectory_publisher parameters (orthosis_ntsm)'),
+}
+"""config/ file name -> (node, title) of the parameter files generated here."""
+
+
+def config_texts() -> dict[str, str]:
+    """Return ``{file name: text}`` of the generated config/ parameter files."""
+    tables = node_tables()
+    return {name: yaml_text(tables[node], title)
+            for name, (node, title) in CONFIG_FILES.items()}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Write config/*.yaml or msg_docs/parameters.md from the tables (``--check``: compare)."""
+    import argparse
+    from pathlib import Path
+    parser = argparse.ArgumentParser(
+        prog='python -m orthosis_ntsm.cli.params',
+        description='Generate the parameter YAML files and msg_docs/parameters.md.')
+    parser.add_argument('what', choices=('config', 'docs'))
+    parser.add_argument('--root', type=Path, default=Path.cwd(),
+                        help='source tree root (default: current folder)')
+    parser.add_argument('--check', action='store_true',
+                        help='only report whether the files are up to date')
+    args = parser.parse_args(argv)
+    if args.what == 'config':
+        files = {args.root / 'config' / name: text for name, text in config_texts().items()}
+    else:
+        files = {args.root / 'msg_docs' / 'parameters.md': parameters_markdown()}
+    stale = 0
+    for path, text in files.items():
+        current = path.read_text(encoding='utf-8') if path.exists() else None
+        if current == text:
+            continue
+        stale += 1
+        if args.check:
+            print(f'{path} is out of date')
+        else:
+            path.write_text(text, encoding='utf-8')
+            print(f'wrote {path}')
+    return 1 if args.check and stale else 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

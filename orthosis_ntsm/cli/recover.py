@@ -1,0 +1,96 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+orthosis_bag_recover: rewrite an unfinished bag (killed recorder) as a complete one.
+
+It reads what is intact (every complete MCAP chunk; every committed sqlite3 row), then
+writes a new bag folder with the same topics, types and offered QoS, a full MCAP summary
+and footer and metadata.yaml. The input is never modified.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+import sys
+
+from rosbags.rosbag2.errors import ReaderError
+from rosbags.rosbag2.metadata import parse_qos
+
+from orthosis_ntsm.bag.reader import _scan, BagInfo, bag_info, SUFFIXES
+from orthosis_ntsm.bag.writer import BagWriter, STORAGES
+from orthosis_ntsm.errors import BagError, OrthosisError
+
+PROG = 'orthosis_bag_recover'
+
+
+def default_output(bag: Path) -> Path:
+    """Return the default output folder: BAG_recovered next to the input."""
+    stem = bag.name[:-len(bag.suffix)] if bag.suffix in SUFFIXES else bag.name
+    return bag.with_name(f'{stem}_recovered')
+
+
+def recover(bag: str | Path, out: str | Path | None = None,
+            storage: str | None = None) -> BagInfo:
+    """Copy every intact message of bag into a new, complete bag folder; return its info."""
+    bag = Path(bag)
+    out = Path(out) if out is not None else default_output(bag)
+    if out.exists():
+        raise BagError(f'{out}: output exists already, not overwriting')
+    raw = _scan(bag, None, keep=True)
+    channels = [ch for ch in raw.channels.values() if ch.count]
+    if not channels:
+        raise raw.fail('nothing to recover: no intact messages')
+    writer = BagWriter(out, storage or raw.storage)
+    with writer:
+        conns = {}
+        for channel in channels:
+            if channel.topic in conns:
+                continue
+            try:
+                qos = parse_qos(channel.qos)
+            except ReaderError:
+                qos = []
+            conns[channel.topic] = writer.add_topic(channel.topic, channel.msgtype, qos)
+        merged = sorted(((t, i, ch) for ch in channels for i, t in enumerate(ch.times)),
+                        key=lambda x: x[0])
+        for timestamp, i, channel in merged:
+            writer.write(conns[channel.topic], timestamp, channel.datas[i])
+    return bag_info(out)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description='Make an unfinished rosbag2 bag (writer killed: MCAP without summary or '
+                    'footer, missing metadata.yaml) whole, by copying every intact message '
+                    'into a new, complete bag.')
+    parser.add_argument('bag', type=Path, help='bag folder or bare .mcap/.db3 file')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='output bag folder (default: BAG_recovered next to BAG)')
+    parser.add_argument('--storage', choices=STORAGES, default=None,
+                        help='storage of the output (default: that of the input)')
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        info = recover(args.bag, args.out, args.storage)
+    except OrthosisError as err:
+        print(f'{PROG}: error: {err}', file=sys.stderr)
+        return 1
+    total = sum(info.counts.values())
+    print(f'recovered {total} messages into {info.path} ({info.storage})')
+    for topic, count in info.counts.items():
+        print(f'  {topic}: {count} ({info.topics[topic]})')
+    span = (info.end_ns - info.start_ns) * 1e-9
+    print(f'time range: {info.start_ns} .. {info.end_ns} ns ({span:.3f} s)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,255 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``orthosis_replay``: re-run a law offline over a bag's recorded states and references.
+
+This is the tuning loop without ROS. Each joint state of the bag, with the reference
+interpolated at its stamp (as :mod:`orthosis_ntsm.analysis.score` aligns them), goes through the
+core :class:`~orthosis_ntsm.core.controllers.Controller` (filter, velocity, law, limit) exactly as
+the node would run it; the commands it computes are set against the recorded
+``current_command``. The plant does not respond to the new commands (the states are the
+recorded ones), so this judges effort and chattering; ``--resimulate`` also runs the
+manifest's scenario closed-loop with the new law and gains through
+:func:`orthosis_sim.closed_loop.simulate` to judge tracking.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from orthosis_ntsm.cli.common import add_gain_argument, print_json, run_tool
+from orthosis_ntsm.errors import OrthosisError, ScenarioError
+from orthosis_ntsm.core.metrics import chattering, max_abs, rms
+from orthosis_ntsm.core.params import CONTROLLER_PARAMS, LAWS
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser."""
+    parser = argparse.ArgumentParser(
+        prog='orthosis_replay',
+        description='Re-run a control law offline over the states and references recorded '
+                    'in a bag; compare its commands with the recorded ones.')
+    parser.add_argument('bag', metavar='BAG',
+                        help='bag folder, bare .mcap/.db3 file, or orthosis_experiment DIR')
+    parser.add_argument('--law', choices=LAWS,
+                        help='law to replay (default: the run\'s, from its manifest; else ntsm)')
+    add_gain_argument(parser)
+    parser.add_argument('--out', metavar='DIR', help='write DIR/report.md and replay.png')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--resimulate', action='store_true',
+                        help='also simulate the manifest\'s scenario closed-loop with the new '
+                             'law and gains')
+    parser.add_argument('--joint', default=DEFAULT_JOINT,
+                        help=f'joint name in joint_states (default {DEFAULT_JOINT})')
+    return parser
+
+
+def _settings(run) -> dict[str, Any]:
+    """Return the recorded controller settings the core Controller accepts."""
+    from orthosis_ntsm.analysis.score import manifest_settings
+    if run.manifest is None:
+        return {}
+    names = {spec.name: spec for spec in CONTROLLER_PARAMS if spec.name != 'law'}
+    out = {}
+    for name, value in manifest_settings(run.manifest).items():
+        spec = names.get(name)
+        if spec is None:
+            continue
+        kind = type(spec.default)
+        try:
+            out[name] = kind(value) if kind is not bool else (
+                value if isinstance(value, bool) else str(value).lower() == 'true')
+        except (TypeError, ValueError):
+            continue
+    return out
+
+
+def recorded_at(run, t: np.ndarray) -> np.ndarray | None:
+    """Return the recorded command for each sample: the first one sent at or after it."""
+    if run.current is None or not len(run.current):
+        return None
+    period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    index = np.searchsorted(run.current_t, t - 0.5 * period)
+    return run.current[np.clip(index, 0, len(run.current) - 1)]
+
+
+def replay(run, law: str, gains: Mapping[str, float],
+           settings: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
+    """Return u, u_raw, e, s of ``law`` on the recorded samples of ``run``."""
+    from orthosis_ntsm.core.controllers import Controller, gain_names
+    dt = float(np.median(np.diff(run.t))) if len(run.t) > 1 else 1e-3
+    own = {k: v for k, v in gains.items() if k in gain_names(law)}
+    controller = Controller(law, own, settings, dt=dt)
+    n = len(run.t)
+    u, u_raw, s = np.zeros(n), np.zeros(n), np.zeros(n)
+    step = controller.step
+    previous = run.t[0] - dt
+    for k in range(n):
+        out = step(float(run.theta[k]), float(run.theta_dot[k]), float(run.theta_d[k]),
+                   float(run.theta_d_dot[k]), float(run.theta_d_ddot[k]),
+                   float(run.t[k] - previous))
+        previous = run.t[k]
+        u[k], u_raw[k], s[k] = out.u, out.u_raw, out.s
+    return {'u': u, 'u_raw': u_raw, 's': s, 'gains': dict(controller.law.gains),
+            'settings': dict(controller.settings)}
+
+
+def _change(new: float | None, old: float | None) -> float | None:
+    if new is None or old is None or not np.isfinite(new) or not np.isfinite(old) or old == 0:
+        return None
+    return float((new - old) / old)
+
+
+def _resimulate(run, law: str, gains: Mapping[str, float]) -> dict[str, Any]:
+    """Simulate the run's scenario closed-loop with ``law`` and ``gains``; return its scores."""
+    from orthosis_sim.closed_loop import simulate
+    from orthosis_ntsm.core.controllers import gain_names
+    if not run.scenario:
+        raise ScenarioError(f'{run.bag}: no scenario in a run manifest: cannot --resimulate')
+    name = run.scenario
+    if isinstance(run.manifest.get('scenario'), dict) and run.manifest['scenario'].get('path'):
+        name = run.manifest['scenario']['path']
+    own = {k: v for k, v in gains.items() if k in gain_names(law)}
+    result = simulate(name, law, own, duration=float(run.t[-1]) + float(run.t[1] - run.t[0]))
+    metrics = result.metrics()
+    keep = ('max_error', 'rms_error', 'rms_error_after_transient', 'reach_time',
+            'settle_time', 'rms_current', 'peak_current', 'chattering')
+    return {'scenario': result.scenario.name, 'law': law, 'gains': dict(result.gains),
+            **{k: metrics.get(k) for k in keep}, '_result': result}
+
+
+def replay_bag(bag: str, law: str | None = None, gains: Mapping[str, float] | None = None,
+               resimulate: bool = False, joint: str = DEFAULT_JOINT) -> tuple[Any, dict]:
+    """Replay ``law`` over ``bag``; return the run and a JSON-ready summary."""
+    from orthosis_ntsm.analysis.score import load_run, score_run
+    run = load_run(bag, gains, joint)
+    recorded_scores = score_run(run)
+    law = law or run.law or 'ntsm'
+    merged = {**run.gains, **(gains or {})}
+    result = replay(run, law, merged, _settings(run))
+    recorded = recorded_at(run, run.t)
+    summary: dict[str, Any] = {
+        'bag': run.bag, 'law': law, 'recorded_law': run.law, 'gains': result['gains'],
+        'samples': int(len(run.t)),
+        'rms_current': rms(result['u']), 'peak_current': max_abs(result['u']),
+        'chattering': chattering(run.t, result['u']),
+        'saturated_fraction': float(np.mean(np.abs(result['u']) < np.abs(result['u_raw']))),
+        'recorded_rms_current': recorded_scores['rms_current'],
+        'recorded_peak_current': recorded_scores['peak_current'],
+        'recorded_chattering': recorded_scores['chattering'],
+        'rms_error': recorded_scores['rms_error'],
+        'max_error': recorded_scores['max_error'],
+        'notes': list(recorded_scores['notes']),
+    }
+    summary['rms_current_change'] = _change(summary['rms_current'],
+                                            summary['recorded_rms_current'])
+    summary['chattering_change'] = _change(summary['chattering'],
+                                           summary['recorded_chattering'])
+    if recorded is not None:
+        diff = result['u'] - recorded
+        summary['command_rms_difference'] = rms(diff)
+        summary['command_max_difference'] = max_abs(diff)
+    else:
+        summary['command_rms_difference'] = summary['command_max_difference'] = None
+        summary['notes'].append('no recorded current_command to compare with')
+    summary['resimulation'] = None
+    if resimulate:
+        summary['resimulation'] = _resimulate(run, law, merged)
+    return run, {**summary, '_series': {**result, 'recorded': recorded}}
+
+
+def _write(out: str, run, summary: dict) -> None:
+    from orthosis_ntsm.analysis import plots
+    from orthosis_ntsm.analysis.report import build_atomically
+    series = summary['_series']
+
+    def build(folder) -> None:
+        plots.commands(folder / 'replay.png', run.t, series['recorded'], series['u'],
+                       summary['law'])
+        lines = ['# Offline replay', '', f'Bag: `{summary["bag"]}`; law replayed: '
+                 f'{summary["law"].upper()} (recorded: {summary["recorded_law"] or "unknown"}).',
+                 '', '| | recorded | replayed | change |', '|---|---:|---:|---:|']
+        for key, label in (('rms_current', 'RMS current [A]'),
+                           ('peak_current', 'peak current [A]'),
+                           ('chattering', 'chattering [A/s]')):
+            change = summary.get(f'{key}_change')
+            lines.append(f'| {label} | {_fmt(summary[f"recorded_{key}"])} | '
+                         f'{_fmt(summary[key])} | '
+                         f'{"-" if change is None else f"{100 * change:+.1f} %"} |')
+        lines += ['', f'RMS difference to the recorded command: '
+                  f'{_fmt(summary["command_rms_difference"])} A.', '',
+                  '![recorded and replayed commands](replay.png)', '']
+        sim = summary['resimulation']
+        if sim is not None:
+            result = sim['_result']
+            plots.tracking(folder / 'resimulation.png', result.t, result.theta, result.theta_d,
+                           result.theta_dot, result.theta_d_dot, result.scenario.windows,
+                           title=f'Re-simulated {sim["scenario"]}, {sim["law"].upper()}')
+            lines += [f'## Re-simulation of {sim["scenario"]}', '',
+                      '| | recorded run | re-simulated |', '|---|---:|---:|',
+                      f'| Max abs(e) [rad] | {_fmt(summary["max_error"])} | '
+                      f'{_fmt(sim["max_error"])} |',
+                      f'| RMS e [rad] | {_fmt(summary["rms_error"])} | '
+                      f'{_fmt(sim["rms_error"])} |',
+                      f'| RMS current [A] | {_fmt(summary["recorded_rms_current"])} | '
+                      f'{_fmt(sim["rms_current"])} |', '',
+                      '![re-simulated tracking](resimulation.png)', '']
+        (folder / 'report.md').write_text('\n'.join(lines))
+
+    build_atomically(out, build)
+
+
+def _fmt(value: Any) -> str:
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return '-'
+    return f'{value:.4g}' if isinstance(value, float) else str(value)
+
+
+def public(summary: dict) -> dict:
+    """Return the summary without its private arrays (for JSON)."""
+    out = {k: v for k, v in summary.items() if not k.startswith('_')}
+    if out.get('resimulation'):
+        out['resimulation'] = {k: v for k, v in out['resimulation'].items()
+                               if not k.startswith('_')}
+    return out
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    gains = dict(args.gain)
+    try:
+        run, summary = replay_bag(args.bag, args.law, gains, args.resimulate, args.joint)
+    except ValueError as err:
+        if isinstance(err, OrthosisError):
+            raise
+        raise OrthosisError(f'{args.bag}: {err}') from None
+    if args.out:
+        _write(args.out, run, summary)
+    result = public(summary)
+    if args.json:
+        print_json(result)
+    else:
+        for key in ('law', 'rms_current', 'recorded_rms_current', 'rms_current_change',
+                    'chattering', 'recorded_chattering', 'chattering_change',
+                    'command_rms_difference'):
+            print(f'{key:>24}: {_fmt(result[key])}')
+        if result['resimulation']:
+            for key in ('rms_error', 'max_error', 'rms_current'):
+                print(f'{"resimulated " + key:>24}: {_fmt(result["resimulation"][key])}')
+        if args.out:
+            print(f'wrote {args.out}/report.md')
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point."""
+    return run_tool(_main, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,84 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""``orthosis_score``: score recorded runs offline, and write a report with the figures."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Sequence
+
+from orthosis_ntsm.cli.common import add_gain_argument, print_json, run_tool
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
+
+SUMMARY = (('max_error', 'Max |e| [rad]'), ('rms_error', 'RMS e [rad]'),
+           ('rms_error_after_transient', 'RMS e after transient [rad]'),
+           ('reach_time', 't_r [s]'), ('settle_time', 't_s [s]'),
+           ('rms_current', 'RMS current [A]'), ('peak_current', 'peak current [A]'),
+           ('chattering', 'chattering [A/s]'))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser."""
+    parser = argparse.ArgumentParser(
+        prog='orthosis_score',
+        description='Score rosbag2 bags (MCAP or sqlite3) of orthosis runs: tracking error '
+                    'from reference and joint_states, reaching/settling times, current, '
+                    'disturbance windows, and the NTSM bounds (eqs. (24), (41)-(45)).')
+    parser.add_argument('bags', nargs='+', metavar='BAG',
+                        help='bag folder, bare .mcap/.db3 file, or orthosis_experiment DIR')
+    parser.add_argument('--out', metavar='DIR',
+                        help='write DIR/report.md and the figures (Figs. 4, 6-10; 14-15 '
+                             'with several bags)')
+    parser.add_argument('--json', action='store_true',
+                        help='print one JSON object (a list for several bags)')
+    add_gain_argument(parser)
+    parser.add_argument('--joint', default=DEFAULT_JOINT,
+                        help=f'joint name in joint_states (default {DEFAULT_JOINT})')
+    return parser
+
+
+def _print_text(entries: Sequence[dict[str, Any]]) -> None:
+    for entry in entries:
+        print(entry['bag'] + (f'  [{entry["law"]}]' if entry['law'] else ''))
+        for key, label in SUMMARY:
+            value = entry[key]
+            print(f'  {label:>28}: ' + ('-' if value is None else f'{value:.4g}'))
+        bounds = entry['bounds']
+        if bounds is not None:
+            print(f'  {"t_r bound, t_s bound [s]":>28}: {bounds["reach_time_bound"]:.4g}, '
+                  f'{bounds["settle_time_bound"]:.4g}')
+        for window in entry['windows']:
+            print(f'  {window["kind"]:>15} {window["start"]:7.2f}-{window["end"]:<7.2f} s: '
+                  f'Max {window["max_error"]:.4g}, RMS {window["rms_error"]:.4g} rad')
+        for note in entry['notes']:
+            print(f'  note: {note}')
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    from orthosis_ntsm.analysis.score import score_bag
+    gains = dict(args.gain)
+    scored = [score_bag(bag, gains, args.joint) for bag in args.bags]
+    entries = [scores for _, scores in scored]
+    if args.out:
+        from orthosis_ntsm.analysis.report import write_report
+        out = write_report(args.out, scored)
+        for entry in entries:
+            entry['report'] = str(out / 'report.md')
+    if args.json:
+        print_json(entries[0] if len(entries) == 1 else entries)
+    else:
+        _print_text(entries)
+        if args.out:
+            print(f'wrote {args.out}/report.md')
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point."""
+    return run_tool(_main, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

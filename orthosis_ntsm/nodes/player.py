@@ -1,0 +1,256 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``orthosis_play``: republish a bag's messages with their recorded timing (ros2 bag play).
+
+Messages go out as the recorded CDR bytes (no decode and re-encode), each topic with the
+QoS its publishers offered when it was recorded (from the bag's metadata), at the recorded
+log-time spacing divided by ``--rate``. With ``--clock`` the player publishes ``/clock``
+(and leaves a recorded ``/clock`` out) just before each message that moves time on: to the
+message's header stamp when it has one, else to its log time. So nodes with
+``use_sim_time`` run on the recorded sim time, and a lock-step controller sees the
+joint state for a tick stamped with the tick's time, as with the simulator (ros2 bag play
+uses the log time instead). Change a controller's gains meanwhile with
+``ros2 param set``. ``--wait-for TOPIC`` holds playback until those topics have a
+subscriber, so nothing is published into the void.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import struct
+import sys
+import threading
+import time
+from typing import Any, Iterable, Sequence
+
+from rosbags.typesys import get_typestore, Stores
+import yaml
+
+from orthosis_ntsm.bag.reader import bag_info, iter_raw
+from orthosis_ntsm.errors import BagError, OrthosisError
+from orthosis_ntsm.ros.env import node_profile
+from orthosis_ntsm.core.topics import CLOCK
+
+NODE_NAME = 'orthosis_play'
+Message = tuple[str, str, int, bytes]
+CLOCK_STEP_NS = 1
+"""With --clock, /clock goes out before a message whose time is later than the last."""
+_TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+_HISTORY = {'keep_last': 'KEEP_LAST', 'keep_all': 'KEEP_ALL', '1': 'KEEP_LAST',
+            '2': 'KEEP_ALL'}
+_RELIABILITY = {'reliable': 'RELIABLE', 'best_effort': 'BEST_EFFORT', '1': 'RELIABLE',
+                '2': 'BEST_EFFORT'}
+_DURABILITY = {'transient_local': 'TRANSIENT_LOCAL', 'volatile': 'VOLATILE',
+               '1': 'TRANSIENT_LOCAL', '2': 'VOLATILE'}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser (ROS arguments are passed on to rclpy)."""
+    parser = argparse.ArgumentParser(
+        prog='orthosis_play',
+        description='Republish a rosbag2 bag (MCAP or sqlite3) with its recorded timing '
+                    'and QoS, as ros2 bag play does; --clock publishes /clock for nodes '
+                    'with use_sim_time.')
+    parser.add_argument('bag', metavar='BAG', help='bag folder or bare .mcap/.db3 file')
+    parser.add_argument('--rate', type=float, default=1.0,
+                        help='playback speed factor (default 1.0)')
+    parser.add_argument('--clock', action='store_true',
+                        help='publish /clock: header stamps of stamped messages, else log time')
+    parser.add_argument('--topics', nargs='+', metavar='T',
+                        help='play only these topics (default: all)')
+    parser.add_argument('--loop', action='store_true', help='start again at the end')
+    parser.add_argument('--start', type=float, default=0.0, metavar='S',
+                        help='skip the first S seconds of the bag')
+    parser.add_argument('--wait-for', nargs='+', default=[], metavar='TOPIC',
+                        help='wait until each of these played topics (or /clock with --clock) '
+                             'has a subscriber')
+    return parser
+
+
+def load_messages(bag: str, topics: Iterable[str] | None = None, start: float = 0.0,
+                  clock: bool = False) -> list[Message]:
+    """Return the messages to play: (topic, type, log time [ns], CDR), in log-time order."""
+    if start < 0.0:
+        raise OrthosisError(f'--start must be >= 0 s, got {start:g}')
+    messages = list(iter_raw(bag, None if topics is None else list(topics)))
+    if clock:
+        messages = [m for m in messages if m[0] != CLOCK]
+    if not messages:
+        raise BagError(f'{bag}: nothing to play')
+    first = messages[0][2]
+    cut = first + int(round(start * 1e9))
+    messages = [m for m in messages if m[2] >= cut]
+    if not messages:
+        raise BagError(f'{bag}: empty time range: the bag ends before --start {start:g} s')
+    return messages
+
+
+def offered_qos(text: str) -> dict[str, Any] | None:
+    """
+    Return history, depth, reliability and durability offered when the topic was recorded.
+
+    With several publishers the weakest guarantee wins (best effort over reliable,
+    volatile over transient local), as ros2 bag play adapts. None when nothing was recorded.
+    """
+    if not text:
+        return None
+    try:
+        profiles = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return None
+    if not isinstance(profiles, list) or not profiles:
+        return None
+    chosen: dict[str, Any] = {'history': 'KEEP_LAST', 'depth': 0, 'reliability': 'RELIABLE',
+                              'durability': 'TRANSIENT_LOCAL'}
+    for profile in profiles:
+        if not isinstance(profile, dict):
+            continue
+        if _HISTORY.get(str(profile.get('history', '')).lower()) == 'KEEP_ALL':
+            chosen['history'] = 'KEEP_ALL'
+        depth = profile.get('depth')
+        if isinstance(depth, int) and not isinstance(depth, bool):
+            chosen['depth'] = max(chosen['depth'], depth)
+        if _RELIABILITY.get(str(profile.get('reliability', '')).lower()) == 'BEST_EFFORT':
+            chosen['reliability'] = 'BEST_EFFORT'
+        if _DURABILITY.get(str(profile.get('durability', '')).lower()) != 'TRANSIENT_LOCAL':
+            chosen['durability'] = 'VOLATILE'
+    chosen['depth'] = chosen['depth'] or 10
+    return chosen
+
+
+def has_header(msgtype: str) -> bool:
+    """Return whether messages of ``msgtype`` start with a std_msgs/Header."""
+    try:
+        fields = _TYPESTORE.fielddefs[msgtype][1]
+    except KeyError:
+        return False
+    return bool(fields) and fields[0][0] == 'header'
+
+
+def header_stamp_ns(data: bytes) -> int | None:
+    """Return header.stamp [ns] of a CDR message that starts with a Header."""
+    if len(data) < 12:
+        return None
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def message_class(msgtype: str) -> type:
+    """Return the Python class of ``pkg/msg/Name``; raise BagError when it is not installed."""
+    package, _, name = msgtype.split('/', 2) if msgtype.count('/') == 2 else ('', '', '')
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), name)
+    except (ImportError, AttributeError, ValueError):
+        raise BagError(f'message type {msgtype!r} is not installed') from None
+
+
+def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
+    """Play the bag; return the exit code."""
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    if not args.rate > 0.0:
+        raise OrthosisError(f'--rate must be > 0, got {args.rate:g}')
+    messages = load_messages(args.bag, args.topics, args.start, args.clock)
+    info = bag_info(args.bag)
+    topics = {topic: msgtype for topic, msgtype, _, _ in messages}
+    missing = [t for t in args.wait_for if not (args.clock and t == CLOCK) and not any(
+        x == t or x.lstrip('/') == t.lstrip('/') for x in topics)]
+    if missing:
+        raise OrthosisError(f'--wait-for {missing[0]}: not a played topic of {args.bag}')
+
+    def profile(topic: str) -> QoSProfile:
+        offered = offered_qos(info.qos.get(topic, ''))
+        if offered is None:
+            return QoSProfile(depth=10)
+        return QoSProfile(history=getattr(HistoryPolicy, offered['history']),
+                          depth=offered['depth'],
+                          reliability=getattr(ReliabilityPolicy, offered['reliability']),
+                          durability=getattr(DurabilityPolicy, offered['durability']))
+
+    profile_warning = node_profile(os.environ)
+    rclpy.init(args=ros_args)
+    node = Node(NODE_NAME)
+    if profile_warning is not None:
+        node.get_logger().warning(profile_warning)
+    try:
+        publishers = {topic: node.create_publisher(message_class(msgtype), topic,
+                                                   profile(topic))
+                      for topic, msgtype in topics.items()}
+        clock_pub = node.create_publisher(Clock, CLOCK, QoSProfile(depth=10)) \
+            if args.clock else None
+        stop = threading.Event()
+        for topic in args.wait_for:
+            pub = clock_pub if args.clock and topic == CLOCK else next(
+                p for t, p in publishers.items()
+                if t == topic or t.lstrip('/') == topic.lstrip('/'))
+            while rclpy.ok() and pub.get_subscription_count() == 0:
+                stop.wait(0.01)
+        node.get_logger().info(f'playing {len(messages)} messages of {len(topics)} topics '
+                               f'from {args.bag} at rate {args.rate:g}')
+        while rclpy.ok():
+            _play_once(messages, publishers, clock_pub, args.rate, Clock)
+            if not args.loop:
+                break
+        for pub in publishers.values():
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _play_once(messages: Sequence[Message], publishers: dict, clock_pub, rate: float,
+               clock_type: type) -> None:
+    """Publish every message at its recorded time, scaled by rate."""
+    import rclpy
+    from builtin_interfaces.msg import Time
+
+    first = messages[0][2]
+    start = time.monotonic()
+    last_clock = -CLOCK_STEP_NS
+    stamped = {msgtype: has_header(msgtype) for _, msgtype, _, _ in messages}
+    for topic, msgtype, log_ns, data in messages:
+        due = start + (log_ns - first) * 1e-9 / rate
+        while True:
+            wait = due - time.monotonic()
+            if wait <= 0.0:
+                break
+            time.sleep(min(wait, 0.05))
+            if not rclpy.ok():
+                return
+        if clock_pub is not None:
+            now_ns = header_stamp_ns(data) if stamped[msgtype] else log_ns
+            if now_ns is not None and now_ns - last_clock >= CLOCK_STEP_NS:
+                last_clock = now_ns
+                clock_pub.publish(clock_type(clock=Time(sec=now_ns // 1_000_000_000,
+                                                        nanosec=now_ns % 1_000_000_000)))
+        publishers[topic].publish(bytes(data))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: parse our arguments, hand the rest (``--ros-args ...``) to rclpy."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if '--ros-args' in argv:
+        index = argv.index('--ros-args')
+        argv, ros_args = argv[:index], argv[index:]
+    args = build_parser().parse_args(argv)
+    try:
+        return _run(args, ['orthosis_play'] + ros_args)
+    except OrthosisError as exc:
+        print(f'orthosis_play: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

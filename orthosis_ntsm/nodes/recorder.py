@@ -1,0 +1,251 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags).
+
+- Records the topic contract (:data:`orthosis_ntsm.core.topics.CONTRACT`) or the names in the
+  ``topics`` parameter. Names are resolved like any node's, so a namespace or remapping
+  moves them; the bag holds the resolved names.
+- Subscribes to each topic once a publisher appears (graph polled every
+  ``poll_period`` on the steady clock), with serialized subscriptions (``raw=True``):
+  the CDR bytes go to the bag as received, with no decode and re-encode. Each callback
+  drains its reader (:mod:`orthosis_ntsm.ros.drain`), and closing writes what the readers
+  still hold, so no message that reached the recorder is left out.
+- QoS: the subscription is compatible with every publisher found (best effort if any
+  publisher is best effort, transient local only if all are; keep last ``depth``); the
+  publishers' offered QoS profiles are stored in the bag's metadata.
+- Log time is the receive time on the node's clock: wall time, or sim time with
+  ``use_sim_time`` (then messages before the first /clock have log time 0). Header
+  stamps stay inside the messages; the scorer aligns by them.
+- Crash safety: see :mod:`orthosis_ntsm.bag.writer`; a steady-clock timer also flushes
+  every ``flush_period`` when traffic stops.
+- Progress: every 10 ms (steady clock) it publishes the log time of the newest message
+  written on ``recorder_progress``, when it moved. A lock-step simulator with
+  ``recorder_lead > 0`` waits on it, so a recorder starved of CPU falls behind by at most
+  that much sim time and never loses messages to the writers' keep-last history.
+- SIGINT and SIGTERM (handled by :func:`orthosis_ntsm.ros.node_main.run`) end the spin;
+  the bag is then closed completely (summary, footer, metadata.yaml).
+"""
+
+from __future__ import annotations
+
+import argparse
+from datetime import datetime
+import importlib
+import sys
+from typing import Any, Callable, Sequence
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from orthosis_ntsm.ros import node_main as ros_node_main
+from orthosis_ntsm.ros.node_main import BatchingExecutor
+from orthosis_ntsm.bag.writer import BagWriter, STORAGES
+from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.ros.drain import create_draining_subscription
+from orthosis_ntsm.ros.drain import drain
+from orthosis_ntsm.ros.qos import PROGRESS_QOS
+from orthosis_ntsm.core.topics import CONTRACT
+from orthosis_ntsm.core.topics import RECORDER_PROGRESS
+
+NODE_NAME = 'bag_recorder'
+DEFAULT_DEPTH = 1000
+"""Subscription queue depth: 1 s of a 1 kHz topic."""
+BATCH_PERIOD = 0.01
+"""The recorder takes its messages in batches, at most every 10 ms (see BatchingExecutor)."""
+
+
+def _qos_time(duration: Any) -> QosTime:
+    sec, nsec = divmod(int(duration.nanoseconds), 10**9)
+    return QosTime(sec, nsec)
+
+
+def _enum(cls: Any, policy: Any) -> Any:
+    return cls.__members__.get(getattr(policy, 'name', str(policy)).upper(), cls.UNKNOWN)
+
+
+def offered_qos(profile: QoSProfile) -> Qos:
+    """Return a publisher's QoS profile as rosbags' Qos (for offered_qos_profiles)."""
+    return Qos(
+        history=_enum(QosHistory, profile.history),
+        depth=int(profile.depth),
+        reliability=_enum(QosReliability, profile.reliability),
+        durability=_enum(QosDurability, profile.durability),
+        deadline=_qos_time(profile.deadline),
+        lifespan=_qos_time(profile.lifespan),
+        liveliness=_enum(QosLiveliness, profile.liveliness),
+        liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def compatible_qos(offered: Sequence[QoSProfile], depth: int = DEFAULT_DEPTH) -> QoSProfile:
+    """Return a subscription QoS that matches every offered profile."""
+    best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in offered)
+    latched = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(msgtype: str) -> type:
+    """Return the Python class of a 'pkg/msg/Type' message type."""
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def default_output() -> str:
+    """Return a new bag folder name from the local time, like ros2 bag record."""
+    return datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S_%f')
+
+
+class BagRecorder(Node):
+    """Record the contract's topics (or a given list) into a rosbag2 bag."""
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs: Any) -> None:
+        """Declare the parameters, open the bag and start watching the graph."""
+        super().__init__(node_name, **kwargs)
+        self.declare_parameter('output', '')
+        self.declare_parameter('storage', 'mcap')
+        self.declare_parameter('topics', list(CONTRACT))
+        self.declare_parameter('poll_period', 0.1)
+        self.declare_parameter('flush_period', 0.5)
+        self.declare_parameter('fsync', False)
+        output = self.get_parameter('output').value or default_output()
+        storage = self.get_parameter('storage').value
+        if storage not in STORAGES:
+            raise ParameterError(f'storage must be one of {STORAGES}, got {storage!r}')
+        poll = float(self.get_parameter('poll_period').value)
+        flush = float(self.get_parameter('flush_period').value)
+        for name, value in (('poll_period', poll), ('flush_period', flush)):
+            if not value > 0.0:
+                raise ParameterError(f'{name} must be > 0 s, got {value}')
+        self._wanted = [self.resolve_topic_name(name)
+                        for name in self.get_parameter('topics').value]
+        self._writer = BagWriter(output, storage, flush_period=flush,
+                                 fsync=bool(self.get_parameter('fsync').value))
+        self._writer.open()
+        self._readers: dict[str, tuple[Any, Callable[[bytes], None]]] = {}
+        """Resolved topic -> (its serialized subscription, the function writing a message)."""
+        self._skipped: set[str] = set()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
+        self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
+        self._newest_log_ns: int | None = None
+        self._progress_ns: int | None = None
+        self._progress_pub = self.create_publisher(ClockMsg, RECORDER_PROGRESS, PROGRESS_QOS)
+        self._progress_timer = self.create_timer(BATCH_PERIOD, self._publish_progress,
+                                                 clock=steady)
+        self.get_logger().info(f'recording {self._wanted} to {self._writer.path} ({storage})')
+        self.discover()
+
+    @property
+    def bag_path(self) -> str:
+        """Return the bag folder being written."""
+        return str(self._writer.path)
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        """Return the resolved names of the topics subscribed so far."""
+        return list(self._readers)
+
+    def discover(self) -> None:
+        """Subscribe to each wanted topic that has a publisher and no subscription yet."""
+        for topic in self._wanted:
+            if topic in self._readers or topic in self._skipped:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos:
+                self._subscribe(topic, infos)
+
+    def _subscribe(self, topic: str, infos: Sequence[Any]) -> None:
+        msgtype = infos[0].topic_type
+        expected = CONTRACT.get(topic) or next(
+            (t for name, t in CONTRACT.items() if self.resolve_topic_name(name) == topic), None)
+        if expected and msgtype != expected:
+            self.get_logger().warn(f'{topic} has type {msgtype}, the contract says {expected}')
+        try:
+            cls = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError) as err:
+            self.get_logger().error(f'cannot record {topic}: no Python type {msgtype} ({err})')
+            self._skipped.add(topic)
+            return
+        profiles = [info.qos_profile for info in infos]
+        conn = self._writer.add_topic(topic, msgtype, [offered_qos(p) for p in profiles])
+        clock = self.get_clock()
+        writer = self._writer
+
+        def write(data: bytes) -> None:
+            self._newest_log_ns = log_ns = clock.now().nanoseconds
+            writer.write(conn, log_ns, data)
+
+        subscription = create_draining_subscription(
+            self, cls, topic, write, compatible_qos(profiles), raw=True)
+        self._readers[topic] = (subscription, write)
+        self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def _publish_progress(self) -> None:
+        """Publish the newest log time written, if it moved since the last time."""
+        if self._newest_log_ns is not None and self._newest_log_ns != self._progress_ns:
+            self._progress_ns = self._newest_log_ns
+            self._progress_pub.publish(
+                ClockMsg(clock=Time(nanoseconds=self._progress_ns).to_msg()))
+
+    def close(self) -> str:
+        """Write what the subscriptions still hold, close the bag completely; return a summary."""
+        for subscription, write in self._readers.values():
+            drain(subscription, write)
+        counts = self._writer.counts
+        self._writer.close()
+        return f'closed {self._writer.path}: {sum(counts.values())} messages {counts}'
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the parser of the node's own options."""
+    parser = argparse.ArgumentParser(
+        prog=NODE_NAME,
+        description='Record the orthosis topic contract (or the topics given) into a '
+                    'crash-safe rosbag2 bag (MCAP or sqlite3), with serialized '
+                    'subscriptions and the publishers\' offered QoS in the metadata. '
+                    'SIGINT/SIGTERM close the bag completely.',
+        epilog='ROS parameters (--ros-args -p name:=value): output, storage, topics '
+               '(string array, default: the contract), poll_period [s] 0.1, '
+               'flush_period [s] 0.5, fsync false. Options below override them.')
+    parser.add_argument('-o', '--output', help='bag folder to create (default: rosbag2_<time>)')
+    parser.add_argument('-s', '--storage', choices=STORAGES, help='storage (default mcap)')
+    parser.add_argument('topics', nargs='*', help='topics to record (default: the contract)')
+    return parser
+
+
+def overrides(opts: argparse.Namespace) -> list[Parameter]:
+    """Return parameter overrides for the command-line options given."""
+    params = []
+    if opts.output:
+        params.append(Parameter('output', Parameter.Type.STRING, opts.output))
+    if opts.storage:
+        params.append(Parameter('storage', Parameter.Type.STRING, opts.storage))
+    if opts.topics:
+        params.append(Parameter('topics', Parameter.Type.STRING_ARRAY, list(opts.topics)))
+    return params
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Record until SIGINT or SIGTERM, then close the bag."""
+    def close(node: 'BagRecorder') -> None:
+        print(f'{NODE_NAME}: {node.close()}', file=sys.stderr)
+
+    ros_node_main.run(NODE_NAME, lambda opts: BagRecorder(parameter_overrides=overrides(opts)),
+                      build_parser().parse_args, args, close,
+                      lambda node: BatchingExecutor(context=node.context, pace=BATCH_PERIOD))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,434 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The ``orthosis_sim`` node: the simulated orthosis and wearer as a ROS 2 driver.
+
+A thin shell over the pure simulator core (:class:`orthosis_sim.world.SimCore`, shared
+with the offline :func:`orthosis_sim.closed_loop.simulate`): this module only wires
+topics, timers and the start service.
+
+- ``mode:=lockstep`` (sim time, see doc/lockstep.md): waits for ``~/start``
+  (std_srvs/Trigger) or ``autostart``; then publishes ``joint_states`` stamped
+  ``time_origin`` and ``/clock``. Every command received on ``current_command`` advances
+  the plant by exactly one control period (sample and hold), then ``joint_states``
+  (stamp = new time), ``/clock`` (new time) and ``human_torque`` go out. If no command
+  arrives for ``stall_timeout`` wall seconds the last ``joint_states`` and ``/clock`` are
+  published again, so a lost message never deadlocks the loop; a repeated clock value
+  does not re-fire a timer. The step is driven by the command, so the command applied is
+  always the one just received: ``command_timeout`` has nothing to judge there.
+- ``mode:=realtime``: a wall-clock timer at the control rate integrates the elapsed time
+  in whole control periods (each in the plant's fixed RK4 sub-steps) and holds the last
+  command (zero-order hold). As an amplifier would, it applies zero current when no
+  command has arrived for ``command_timeout`` wall seconds (Float64 has no stamp, so age
+  is judged by arrival time).
+
+``human_torque`` carries tau_k + tau_d held over the period that starts at the matching
+``joint_states`` stamp (it is sampled at that state, like the command).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from orthosis_ntsm.ros import node_main as ros_node_main
+from orthosis_ntsm.ros import params as ros_params
+from orthosis_ntsm.ros.diagnostics import DIAGNOSTICS
+from orthosis_ntsm.ros.diagnostics import diagnostics_timer
+from orthosis_ntsm.ros.diagnostics import OK
+from orthosis_ntsm.ros.diagnostics import status_array
+from orthosis_ntsm.ros.diagnostics import WARN
+from orthosis_ntsm.ros.drain import create_draining_subscription
+from orthosis_ntsm.ros.drain import drain
+from orthosis_ntsm.ros.ticker import check_tick_timing
+from orthosis_ntsm.ros.ticker import ClockTicker
+from orthosis_ntsm.ros.ticker import TICK_PARAMS
+from orthosis_ntsm.ros.qos import DATA_QOS
+from orthosis_ntsm.ros.qos import PROGRESS_QOS
+from orthosis_ntsm.core.params import ParamSpec
+from orthosis_ntsm.core.topics import CLOCK
+from orthosis_ntsm.core.topics import CURRENT_COMMAND
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
+from orthosis_ntsm.core.topics import HUMAN_TORQUE
+from orthosis_ntsm.core.topics import JOINT_STATES
+from orthosis_ntsm.core.topics import RECORDER_PROGRESS
+from orthosis_sim.world import SimCore
+
+NODE_NAME = 'orthosis_sim'
+MODES = ('lockstep', 'realtime')
+
+SIM_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('mode', 'lockstep', '',
+              'lockstep: one control period per command, publishes /clock; '
+              'realtime: integrate on the wall clock, hold the last command', choices=MODES),
+    ParamSpec('scenario', 'dummy', '',
+              'scenario name in config/scenarios/ or a path to a scenario YAML file'),
+    ParamSpec('time_origin', 1.0, 's',
+              'lockstep: sim time of the start (> 0: a sim-time timer waits for time to '
+              'move); realtime: not used, the start is the wall time of ~/start',
+              low=0.0, high=1e6, low_open=True),
+    ParamSpec('duration', 0.0, 's', 'stop stepping after this much scenario time; 0 = unbounded',
+              low=0.0, high=1e7),
+    ParamSpec('autostart', False, '', 'start at once instead of waiting for ~/start'),
+    ParamSpec('command_timeout', 0.05, 's',
+              'realtime: apply zero current when no command arrived for this long (wall '
+              'clock); lockstep: unused, each step applies the command that triggered it',
+              low=0.0, high=10.0, low_open=True),
+    ParamSpec('stall_timeout', 0.2, 's',
+              'lockstep: republish the last joint_states and /clock after this long without '
+              'a command (wall clock)', low=0.0, high=60.0, low_open=True),
+    ParamSpec('recorder_lead', 0.0, 's',
+              'lockstep: hold a command while the recorder (recorder_progress) is more than '
+              'this much sim time behind, so a recorder short of CPU loses nothing; 0 = '
+              'never wait', low=0.0, high=60.0),
+    ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into joint_states'),
+    ParamSpec('diagnostics_rate_hz', 2.0, 'Hz',
+              'rate of /diagnostics (steady clock); one also goes out at start and at the end',
+              low=0.1, high=100.0),
+) + TICK_PARAMS
+"""
+Every parameter of the simulator node (config/sim.yaml holds the same defaults).
+
+In real time its ticks, and so its joint_states stamps, fall on the wall-clock grid of
+``tick_offset`` (:mod:`orthosis_ntsm.ros.ticker`); a controller with a larger
+``tick_offset`` then ticks at a fixed time after each state.
+"""
+
+START_ONLY = ('mode', 'scenario', 'time_origin', 'joint_name', 'tick_offset', 'tick_spin')
+"""Parameters read once at construction; a later change is refused with the reason."""
+
+CLOCK_QOS = DATA_QOS
+"""/clock: reliable publisher; rclpy's time source subscribes best effort, depth 1."""
+
+RECORDER_WAIT_TIMEOUT = 1.0
+"""Wall seconds a held command waits for recorder_progress before stepping on anyway."""
+
+
+class OrthosisSim(Node):
+    """Simulated knee orthosis: joint_states out, current_command in, lock-step or real time."""
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs) -> None:
+        """Declare the parameters, load the scenario and wire topics, service and timers."""
+        super().__init__(node_name, **kwargs)
+        values = ros_params.declare(self, SIM_PARAMS)
+        self._gate = ros_params.ParameterGate(self, SIM_PARAMS, on_change=self._on_change)
+        self.add_on_set_parameters_callback(self._refuse_start_only)
+        self.mode = str(values['mode'])
+        self.joint_name = str(values['joint_name'])
+        self.core = SimCore.from_scenario(str(values['scenario']))
+        self.period_ns = round(self.core.period * 1e9)
+        self._tick_timing = (float(values['tick_offset']), float(values['tick_spin']))
+        check_tick_timing(self.core.period, *self._tick_timing)
+        self._duration = float(values['duration'])
+        self._command_timeout = float(values['command_timeout'])
+        self._stall_timeout = float(values['stall_timeout'])
+        self._origin_ns = round(float(values['time_origin']) * 1e9)
+        self._steps = 0
+        self._current = 0.0          # command held (realtime) or last applied [A]
+        self._effort = 0.0           # actuator torque over the last period [N m]
+        self._last_command = -math.inf   # time.monotonic() of the last command
+        self._timed_out = True
+        self._last_state: JointState | None = None
+        self._recorder_lead_ns = round(float(values['recorder_lead']) * 1e9)
+        self._recorded_ns: int | None = None   # the recorder's newest log time
+        self._held: list[float] = []           # commands waiting for the recorder
+        self._progress_at = -math.inf         # time.monotonic() of the newest progress
+        self.recorder_waits = 0
+        """Times a command was held for the recorder (lock-step pacing)."""
+        self.started = False
+        self.finished = False
+        self.commands = 0
+        """Commands received (for tests and diagnostics)."""
+        self.stalls = 0
+        """Times the last joint_states and /clock were republished after a stall."""
+        self.rejected = 0
+        """Commands refused: non-finite, or received before start / after the end."""
+
+        self._joint_pub = self.create_publisher(JointState, JOINT_STATES, DATA_QOS)
+        self._human_pub = self.create_publisher(Float64, HUMAN_TORQUE, DATA_QOS)
+        self._clock_pub = (self.create_publisher(Clock, CLOCK, CLOCK_QOS)
+                           if self.mode == 'lockstep' else None)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self._command_sub = create_draining_subscription(self, Float64, CURRENT_COMMAND,
+                                                         self._on_command, DATA_QOS)
+        self.create_subscription(Clock, RECORDER_PROGRESS, self._on_recorder_progress,
+                                 PROGRESS_QOS)
+        self.create_service(Trigger, '~/start', self._on_start)
+        self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self._diagnostics_timer = diagnostics_timer(
+            self, values['diagnostics_rate_hz'], self.publish_diagnostics, self._steady)
+        self._tick_timer = None
+        self._stall_timer = None
+        self.get_logger().info(
+            f'{self.mode}: scenario {self.core.name!r}, control period '
+            f'{self.core.period * 1e3:g} ms, waiting for ~/start'
+            if not values['autostart'] else f'{self.mode}: scenario {self.core.name!r}')
+        if values['autostart']:
+            self.start()
+
+    # -- parameters --------------------------------------------------------------------
+
+    def _refuse_start_only(self, parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name in START_ONLY:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'parameter {parameter.name!r} is read at start only; restart the '
+                           'node to change it')
+        return SetParametersResult(successful=True)
+
+    def _on_change(self, names: set[str]) -> None:
+        values = ros_params.read(self, SIM_PARAMS)
+        self._duration = float(values['duration'])
+        self._command_timeout = float(values['command_timeout'])
+        self._recorder_lead_ns = round(float(values['recorder_lead']) * 1e9)
+        if 'diagnostics_rate_hz' in names:
+            self._diagnostics_timer = diagnostics_timer(
+                self, values['diagnostics_rate_hz'], self.publish_diagnostics, self._steady,
+                replaces=self._diagnostics_timer)
+        if 'stall_timeout' in names:
+            self._stall_timeout = float(values['stall_timeout'])
+            if self._stall_timer is not None:
+                self.destroy_timer(self._stall_timer)
+                self._stall_timer = self.create_timer(self._stall_timeout, self._check_stall)
+
+    # -- time ----------------------------------------------------------------------------
+
+    @property
+    def time_ns(self) -> int:
+        """Return the sim time [ns] of the current state (origin + steps x period)."""
+        return self._origin_ns + self._steps * self.period_ns
+
+    @property
+    def scenario_time(self) -> float:
+        """Return the scenario time t of the current state [s]."""
+        return self._steps * self.core.period
+
+    def _end_reached(self) -> bool:
+        return self._duration > 0.0 and self._steps * self.period_ns >= round(
+            self._duration * 1e9)
+
+    # -- start ---------------------------------------------------------------------------
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response):
+        if self.started:
+            response.success = False
+            response.message = f'already started at t0 = {self._origin_ns / 1e9:.9f} s'
+            return response
+        self.start()
+        response.success = True
+        response.message = f'started {self.mode} at t0 = {self._origin_ns / 1e9:.9f} s'
+        return response
+
+    def start(self) -> None:
+        """Publish the initial state and begin stepping (lock-step) or the wall timer."""
+        if self.started:
+            return
+        self.started = True
+        if self.mode == 'realtime':
+            self._tick_timer = ClockTicker(
+                self, self.core.period, self._on_tick, *self._tick_timing,
+                poll=lambda: drain(self._command_sub, self._on_command))
+            self._origin_ns = self._tick_timer.grid_at_or_before(
+                self.get_clock().now().nanoseconds)
+        else:
+            self._last_command = time.monotonic()
+            self._stall_timer = self.create_timer(self._stall_timeout, self._check_stall)
+        self.get_logger().info(
+            f'started {self.mode} at t0 = {self._origin_ns / 1e9:.9f} s'
+            + (f', duration {self._duration:g} s' if self._duration > 0.0 else ''))
+        self._publish_state()
+        self.publish_diagnostics()
+
+    # -- lock-step -----------------------------------------------------------------------
+
+    def _on_command(self, msg: Float64) -> None:
+        self._last_command = time.monotonic()
+        current = msg.data
+        if not math.isfinite(current):
+            self.rejected += 1
+            self.get_logger().warning(
+                f'non-finite current_command {current!r} refused; applying 0 A',
+                throttle_duration_sec=1.0)
+            current = 0.0
+        self.commands += 1
+        if self.mode == 'realtime':
+            self._current = current
+            return
+        if not self.started or self.finished:
+            self.rejected += 1
+            return
+        if self._held or self._recorder_behind():
+            if not self._held:
+                self.recorder_waits += 1
+            self._held.append(current)
+            return
+        self._step(current)
+
+    def _step(self, current: float) -> None:
+        """Lock-step: advance one period with ``current`` and publish the new state."""
+        if self.finished:
+            self.rejected += 1
+            return
+        self._advance(current)
+        self._publish_state()
+        if self._end_reached():
+            self._finish()
+
+    def _recorder_behind(self) -> bool:
+        """Return True when the recorder is more than ``recorder_lead`` behind (lock-step)."""
+        return (self._recorder_lead_ns > 0 and self._recorded_ns is not None
+                and self.time_ns - self._recorded_ns > self._recorder_lead_ns)
+
+    def _on_recorder_progress(self, msg: Clock) -> None:
+        self._recorded_ns = Time.from_msg(msg.clock).nanoseconds
+        self._progress_at = time.monotonic()
+        self._release_held()
+
+    def _release_held(self) -> None:
+        """Step the held commands, in order, while the recorder keeps up."""
+        while self._held and not self._recorder_behind():
+            self._step(self._held.pop(0))
+
+    def _check_stall(self) -> None:
+        if self._held:
+            if time.monotonic() - self._progress_at >= RECORDER_WAIT_TIMEOUT:
+                self.get_logger().warning(
+                    f'no recorder_progress for {RECORDER_WAIT_TIMEOUT:g} s while holding a '
+                    'command for the recorder; stepping on without waiting for it')
+                self._recorded_ns = None
+                self._release_held()
+            self._last_command = time.monotonic()
+            return
+        if time.monotonic() - self._last_command < self._stall_timeout:
+            return
+        self.stalls += 1
+        if self.stalls == 1 and not self.finished:
+            self.get_logger().info(
+                f'no command for {self._stall_timeout:g} s at t = {self.scenario_time:.3f} s; '
+                'republishing joint_states and /clock')
+        self._last_command = time.monotonic()
+        self._publish_state(repeat=True)
+
+    # -- real time -----------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        timed_out = time.monotonic() - self._last_command > self._command_timeout
+        if timed_out != self._timed_out:
+            self._timed_out = timed_out
+            if timed_out:
+                self.get_logger().warning(
+                    f'no current_command for {self._command_timeout:g} s: applying 0 A')
+            else:
+                self.get_logger().info('current_command received: applying it')
+        current = 0.0 if timed_out else self._current
+        due = (now_ns - self.time_ns) // self.period_ns
+        if due <= 0:
+            return
+        if due > 1000:
+            self.get_logger().warning(
+                f'{due} control periods behind the wall clock; skipping {due - 1000}')
+            self._origin_ns += (due - 1000) * self.period_ns
+            due = 1000
+        for _ in range(due):
+            self._advance(current)
+            if self._end_reached():
+                break
+        self._publish_state()
+        if self._end_reached():
+            self._finish()
+
+    # -- shared --------------------------------------------------------------------------
+
+    def _advance(self, current: float) -> None:
+        """Advance the core by one control period with ``current`` held."""
+        self._steps += 1
+        self._effort = self.core.step(current, self._steps)
+        self._current = current
+
+    def _finish(self) -> None:
+        self.finished = True
+        if self._tick_timer is not None:
+            self._tick_timer.cancel()
+            self._tick_timer = None
+        self.get_logger().info(
+            f'duration {self._duration:g} s reached at t = {self.time_ns / 1e9:.9f} s '
+            f'after {self._steps} steps; no further stepping')
+        self.publish_diagnostics()
+
+    @property
+    def phase(self) -> str:
+        """Return 'waiting' (for ~/start), 'running' or 'finished'."""
+        return 'finished' if self.finished else 'running' if self.started else 'waiting'
+
+    def publish_diagnostics(self) -> None:
+        """Publish the simulator's status on /diagnostics."""
+        level = WARN if self.mode == 'realtime' and self.started and self._timed_out else OK
+        message = {'waiting': 'waiting for ~/start', 'running': f'{self.mode} running',
+                   'finished': 'duration reached'}[self.phase]
+        if level == WARN:
+            message += f'; no command for {self._command_timeout:g} s, applying 0 A'
+        values = (('phase', self.phase), ('mode', self.mode), ('scenario', self.core.name),
+                  ('t', f'{self.scenario_time:.9f}'), ('time_ns', self.time_ns),
+                  ('steps', self._steps), ('duration', f'{self._duration:g}'),
+                  ('commands', self.commands), ('rejected', self.rejected),
+                  ('stalls', self.stalls), ('recorder_waits', self.recorder_waits))
+        self._diagnostics_pub.publish(status_array(self, 'simulator', level, message,
+                                                   self.joint_name, values))
+
+    def joint_state(self) -> JointState:
+        """Return the joint_states message of the current state."""
+        msg = JointState()
+        msg.header.stamp = Time(nanoseconds=self.time_ns).to_msg()
+        msg.name = [self.joint_name]
+        msg.position = [self.core.measured_position()]
+        msg.velocity = [self.core.theta_dot]
+        msg.effort = [self._effort]
+        return msg
+
+    def _publish_state(self, repeat: bool = False) -> None:
+        """
+        Publish joint_states, /clock (lock-step) and human_torque of the current state.
+
+        ``repeat`` republishes the last joint_states as it was (no new encoder sample, so a
+        stall never changes the noise sequence) and /clock, without human_torque.
+        """
+        if not repeat or self._last_state is None:
+            self._last_state = self.joint_state()
+        self._joint_pub.publish(self._last_state)
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=self._last_state.header.stamp))
+        if not repeat:
+            self._human_pub.publish(Float64(data=self.core.tau_human))
+
+
+parse_args = ros_node_main.node_options(
+    NODE_NAME,
+    'Simulated knee orthosis and wearer: publishes joint_states and '
+    'human_torque (and /clock in lock-step), subscribes current_command; '
+    'service ~/start (std_srvs/Trigger).',
+    SIM_PARAMS)
+"""Parse this node's own options (``argv`` without ROS arguments)."""
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the node until Ctrl-C, SIGTERM or an external shutdown."""
+    ros_node_main.run(NODE_NAME, lambda _options: OrthosisSim(), parse_args, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,211 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The ``main()`` every node of the package shares, in the ros2/demos pattern.
+
+Every node spins on rclpy's EventsExecutor: at 1 kHz it keeps the timer period p99 near
+1014 us against 1149 us for the SingleThreadedExecutor (design.md section 8), and it
+roughly halves the CPU time per message, which is what bounds a lock-step run (four
+processes on two cores). Its ``spin()`` dispatches nothing in rclpy 7.1.6, so this loops
+on ``spin_until_future_complete`` with a timeout (see SPIN_TIMEOUT). Its timers manager
+does not support a simulation clock (ros2/rclcpp#2457; here timers fired twice for one
+/clock value, or not for a second), so the periodic work of a node on sim time runs from a
+clock jump callback instead (:class:`orthosis_ntsm.ros.ticker.ClockTicker`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import signal
+import sys
+import time
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import Executor
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+
+from orthosis_ntsm.errors import OrthosisError
+from orthosis_ntsm.core.params import ParamSpec
+from orthosis_ntsm.ros.env import lock_memory
+from orthosis_ntsm.ros.env import node_profile
+from orthosis_ntsm.ros.env import request_cpu_affinity
+from orthosis_ntsm.ros.env import request_rt_priority
+
+FLUSH_TIMEOUT = 1.0
+"""Longest wait at shutdown for reliable readers to acknowledge our last messages [s]."""
+
+
+class BatchingExecutor(SingleThreadedExecutor):
+    """
+    A SingleThreadedExecutor that waits for work at most once every ``pace`` seconds.
+
+    For a node whose callbacks drain their readers (:mod:`orthosis_ntsm.ros.drain`) and
+    that is off every control loop, such as the recorder: one wait then serves about
+    ``pace`` x 1 kHz messages per topic, instead of one wake-up of the process per
+    message. The readers' history (1000 messages) covers the pause many times over.
+    """
+
+    def __init__(self, *, context=None, pace: float = 0.01) -> None:
+        """Create the executor; ``pace`` [s] is the shortest time between two waits."""
+        super().__init__(context=context)
+        self.pace = pace
+        self._waited = 0.0
+
+    def _wait_for_ready_callbacks(self, *args, **kwargs):
+        # rclpy's generator of the ready callbacks of one wait; pause before the wait.
+        pause = self._waited + self.pace - time.monotonic()
+        if pause > 0.0:
+            time.sleep(pause)
+        self._waited = time.monotonic()
+        yield from super()._wait_for_ready_callbacks(*args, **kwargs)
+
+
+def events_executor(node: Node) -> Executor:
+    """Return rclpy's EventsExecutor on ``node``'s context (the default of :func:`spin`)."""
+    return EventsExecutor(context=node.context)
+
+
+SPIN_TIMEOUT = 0.1
+"""
+How long one turn of the spin loop lasts [s]: how soon a stop request is seen.
+
+A turn spins until a future that nobody completes times out, so it runs every callback
+that comes in that time; ``spin_once`` would return after each one, and the loop's own
+Python (checking the stop request and the context) would run a few thousand times a
+second in a lock-step node.
+"""
+
+
+class StopRequest:
+    """SIGINT and SIGTERM set it; the spin loop ends at its next turn, the context intact."""
+
+    def __init__(self) -> None:
+        """Start not requested."""
+        self.signal: int | None = None
+
+    def __call__(self, signum: int, _frame) -> None:
+        """Signal handler: note the stop."""
+        self.signal = signum
+
+    def __bool__(self) -> bool:
+        """Return True once a stop was requested."""
+        return self.signal is not None
+
+
+def spin(node: Node, make_executor: Callable[[Node], Executor] = events_executor,
+         stop: StopRequest | None = None) -> None:
+    """Spin ``node`` on ``make_executor(node)`` until ``stop`` or the context ends."""
+    stop = StopRequest() if stop is None else stop
+    executor = make_executor(node)
+    executor.add_node(node)
+    try:
+        while node.context.ok() and not stop:
+            executor.spin_until_future_complete(Future(), timeout_sec=SPIN_TIMEOUT)
+    finally:
+        # Detach first: a node still attached to an EventsExecutor stays "in use", and
+        # destroy_node() then waits for it (one such hang, at 100 % CPU, was seen).
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def node_options(name: str, description: str, specs: Sequence[ParamSpec],
+                 ) -> Callable[[Sequence[str]], argparse.Namespace]:
+    """Return a ``parse_args`` for a node with no options of its own but ``--help``."""
+    def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+        parser = argparse.ArgumentParser(
+            prog=name, description=description,
+            epilog='Parameters (--ros-args -p name:=value or --params-file FILE): '
+                   + ', '.join(f'{s.name} [{s.unit or "-"}] default {s.default!r}'
+                               for s in specs))
+        return parser.parse_args(argv)
+    return parse_args
+
+
+def run(name: str, make_node: Callable[[object], Node],
+        parse_args: Callable[[Sequence[str]], object],
+        args: Sequence[str] | None = None,
+        on_exit: Callable[[Node], None] | None = None,
+        make_executor: Callable[[Node], Executor] = events_executor) -> None:
+    """
+    Parse our options, start rclpy, spin the node, and always shut down cleanly.
+
+    ``parse_args`` sees the command line without ROS arguments (so ``--help`` works
+    without ROS); ``make_node`` gets its result. SIGINT and SIGTERM both end the spin;
+    they are handled here, not by rclpy, so the context is still valid while the node
+    finishes (``on_exit``, then its publishers are flushed, then it is destroyed).
+    A package error (a bad parameter or scenario) is one line on stderr and exit code 2.
+    """
+    argv = list(sys.argv if args is None else args)
+    options = parse_args(remove_ros_args(argv)[1:])
+    try:
+        affinity = request_cpu_affinity(os.environ)
+        scheduling = request_rt_priority(os.environ)
+    except OrthosisError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
+    # (ok, what) to log once the node exists. A real-time node also keeps its pages in
+    # RAM, locked before rclpy maps its own.
+    notes = [] if affinity is None else [affinity]
+    if scheduling is not None:
+        notes += [scheduling, lock_memory()]
+    profile_warning = node_profile(os.environ)
+    if profile_warning is not None:
+        notes.append((False, profile_warning))
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
+    node = None
+    try:
+        node = make_node(options)
+        for ok, what in notes:
+            (node.get_logger().info if ok else node.get_logger().warning)(what)
+        # Start-up objects (modules, the node, its scenario) into the permanent generation:
+        # a full collection then scans only what the run allocates. Measured in the
+        # controller: 10-15 ms per full collection before, 0.002 ms after; such a pause
+        # is ten missed periods of a 1 kHz loop.
+        gc.collect()
+        gc.freeze()
+        spin(node, make_executor, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except OrthosisError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            if on_exit is not None:
+                on_exit(node)
+            flush_publishers(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def flush_publishers(node: Node, timeout: float = FLUSH_TIMEOUT) -> None:
+    """
+    Wait (up to ``timeout`` in all) until every reliable reader has our messages.
+
+    A message not yet acknowledged dies with its writer: without this, a recorder a little
+    behind lost the last 0.2 s of a lock-step run's topics when the nodes stopped before it.
+    """
+    deadline = time.monotonic() + timeout
+    for publisher in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0.0:
+            return
+        try:
+            publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        except (RCLError, InvalidHandle):
+            pass

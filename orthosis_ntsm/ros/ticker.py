@@ -1,0 +1,226 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+A periodic callback on a node's clock that works on the EventsExecutor with sim time.
+
+On the wall clock it is an rclpy timer placed on a grid (below). On sim time it is a clock
+jump callback: rclpy's TimeSource calls it from the /clock subscription right after the
+clock moved, and it fires when a period boundary has been reached. This is what an rcl
+timer on ROS time does, minus the second executor pass, and it works where the
+EventsExecutor's timers manager does not support a simulation clock (ros2/rclcpp#2457;
+seen here as timers firing twice for one /clock value, or not for a second). A /clock
+value published again (delta 0) fires nothing; a jump backwards (the simulator restarted)
+restarts the period grid and fires at once.
+
+The callback runs inside rcl's jump-callback loop, so it must not create or destroy
+anything on the node's ROS clock (timers or jump callbacks); on sim time
+:meth:`ClockTicker.set_timing` only changes a number.
+
+On the wall clock the ticks fall on a fixed grid, whole multiples of the period plus
+``offset``, so nodes on one machine tick at known phases to each other (as cyclic
+fieldbus devices do on a distributed clock). With ``spin`` > 0 the tick wakes that much
+early and busy-waits to its grid time, paying up to ``spin`` x rate of a core for a
+steadier period; meanwhile it takes the node's inputs (``poll``), so the tick finds them handled.
+The EventsExecutor's timer chain (a timer thread, then two events on the main thread)
+wakes about 150 us late at p50 on the 2-core VM, so the busy-wait is shorter than ``spin``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from rclpy.clock import JumpThreshold
+from rclpy.clock import TimeJump
+from rclpy.duration import Duration
+from rclpy.node import Node
+
+from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.core.params import ParamSpec
+
+
+def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
+    """Return the latest grid time k x period + offset [ns] at or before ``t_ns``."""
+    return t_ns - (t_ns - offset_ns) % period_ns
+
+
+def grid_after(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
+    """Return the earliest grid time k x period + offset [ns] after ``t_ns``."""
+    return grid_at_or_before(t_ns, period_ns, offset_ns) + period_ns
+
+
+TICK_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('tick_offset', 0.0, 's',
+              'wall clock only: the ticks fall at whole multiples of the period plus this '
+              '(their phase against other nodes); < the period', low=0.0, high=1.0),
+    ParamSpec('tick_spin', 0.0, 's',
+              'wall clock only: the timer fires this early and the tick busy-waits to its '
+              'time, taking inputs meanwhile (a steadier period for up to this much CPU '
+              'time per tick); < the period',
+              low=0.0, high=0.01),
+)
+"""Where a node's wall-clock ticks fall (module docstring); sim time ignores them."""
+
+
+def check_tick_timing(period: float, offset: float, spin: float) -> None:
+    """Raise ParameterError unless ``offset`` and ``spin`` [s] lie in [0, ``period``)."""
+    for name, value in (('tick_offset', offset), ('tick_spin', spin)):
+        if not 0.0 <= value < period:
+            raise ParameterError(
+                f'parameter {name!r} = {value!r} s must lie in [0, {period:g}) s, '
+                'the tick period')
+
+
+POLL_GUARD_NS = 100_000
+"""A busy-waiting tick stops taking inputs this long before its time [ns] (one input's work)."""
+
+
+class ClockTicker:
+    """Call ``callback()`` every ``period`` seconds of ``node``'s clock."""
+
+    def __init__(self, node: Node, period: float, callback: Callable[[], None],
+                 offset: float = 0.0, spin: float = 0.0,
+                 poll: Callable[[], None] | None = None) -> None:
+        """
+        Start ticking, on /clock while ``use_sim_time`` is set, else on an rclpy timer.
+
+        ``offset`` and ``spin`` [s] place the wall-clock ticks (module docstring); ``poll``
+        takes the node's inputs while a tick busy-waits, so the tick finds them handled.
+        """
+        check_tick_timing(period, offset, spin)
+        self._node = node
+        self._callback = callback
+        self._poll = poll
+        self._period = period
+        self._period_ns = round(period * 1e9)
+        self._offset_ns, self._spin_ns = round(offset * 1e9), round(spin * 1e9)
+        self._next_ns: int | None = None
+        self._timer = None
+        self._jump = None
+        self.due_ns: int | None = None
+        """On the wall clock, the grid time [ns] of the tick being run (or the last one)."""
+        self.early_wakeups = 0
+        """Wall-clock wake-ups dropped because they came too early for the next grid time."""
+        sim_time = bool(node.get_parameter('use_sim_time').value)
+        self.sim_time = not sim_time
+        self.set_sim_time(sim_time)
+        node.add_post_set_parameters_callback(self._on_parameters)
+
+    @property
+    def period(self) -> float:
+        """Return the period [s]."""
+        return self._period
+
+    def grid_at_or_before(self, t_ns: int) -> int:
+        """Return the latest wall-clock tick time [ns] at or before ``t_ns``."""
+        return grid_at_or_before(t_ns, self._period_ns, self._offset_ns)
+
+    def set_period(self, period: float) -> None:
+        """Use ``period`` [s] from the next tick on."""
+        self.set_timing(period, self._offset_ns / 1e9, self._spin_ns / 1e9)
+
+    def set_timing(self, period: float, offset: float, spin: float) -> None:
+        """Use ``period``, ``offset`` and ``spin`` [s] from the next tick on."""
+        check_tick_timing(period, offset, spin)
+        timing = (round(period * 1e9), round(offset * 1e9), round(spin * 1e9))
+        if timing == (self._period_ns, self._offset_ns, self._spin_ns):
+            return
+        self._period = period
+        self._period_ns, self._offset_ns, self._spin_ns = timing
+        self._next_ns = None
+        if self._timer is not None:
+            self._destroy_timer()
+            self._timer = self._wall_timer()
+
+    # -- wall clock ----------------------------------------------------------------------
+
+    def _destroy_timer(self) -> None:
+        """Stop the wall-clock ticks; their grid starts afresh with the next timer."""
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+        self.due_ns = None
+
+    def _wall_timer(self):
+        """
+        Create the rclpy timer so that it fires ``spin`` before each grid time.
+
+        An rcl timer's periods count from its creation, so this waits (busy, at most one
+        period) for the wake time before the next grid time and creates it then. The
+        node's clock off sim time is the system clock, which ``time.time_ns`` reads.
+        """
+        wake = grid_after(time.time_ns() + self._spin_ns, self._period_ns,
+                          self._offset_ns) - self._spin_ns
+        while time.time_ns() < wake:
+            pass
+        return self._node.create_timer(self._period, self._on_wall_timer)
+
+    def _on_wall_timer(self) -> None:
+        # The grid time this wake-up is for: the first after (now + spin - period), so a
+        # late wake-up runs at once; never one already run. A wake-up more than 2 x spin
+        # before its grid time is dropped, the timer's next call comes in time for it
+        # (the EventsExecutor now and then called the timer twice in one period here).
+        now = time.time_ns()
+        due = grid_after(now + self._spin_ns - self._period_ns, self._period_ns,
+                         self._offset_ns)
+        if self.due_ns is not None and due <= self.due_ns:
+            due = self.due_ns + self._period_ns
+            if due - now > 2 * self._spin_ns:
+                self.early_wakeups += 1
+                return
+        self.due_ns = due
+        if self._spin_ns:
+            self._spin_until(due)
+        self._callback()
+
+    def _spin_until(self, t_ns: int) -> None:
+        """Busy-wait until ``t_ns``, taking inputs with ``poll`` until POLL_GUARD_NS before."""
+        now = time.time_ns()
+        if self._poll is not None:
+            while now < t_ns - POLL_GUARD_NS:
+                self._poll()
+                now = time.time_ns()
+        while now < t_ns:
+            now = time.time_ns()
+
+    def set_sim_time(self, sim_time: bool) -> None:
+        """Tick on /clock jumps (``True``) or on an rclpy timer (``False``)."""
+        if sim_time == self.sim_time:
+            return
+        self.cancel()
+        self.sim_time = sim_time
+        if sim_time:
+            threshold = JumpThreshold(min_forward=Duration(nanoseconds=1),
+                                      min_backward=Duration(nanoseconds=-1),
+                                      on_clock_change=False)
+            self._jump = self._node.get_clock().create_jump_callback(
+                threshold, post_callback=self._on_jump)
+        else:
+            self._timer = self._wall_timer()
+
+    def cancel(self) -> None:
+        """Stop ticking."""
+        self._destroy_timer()
+        if self._jump is not None:
+            self._jump.unregister()
+            self._jump = None
+        self._next_ns = None
+
+    def _on_parameters(self, parameters: list) -> None:
+        for parameter in parameters:
+            if parameter.name == 'use_sim_time':
+                self.set_sim_time(bool(parameter.value))
+
+    def _on_jump(self, jump: TimeJump) -> None:
+        now_ns = self._node.get_clock().now().nanoseconds
+        if now_ns <= 0:
+            return  # sim time active, no /clock yet
+        if jump.delta.nanoseconds < 0:
+            self._next_ns = None
+        if self._next_ns is not None and now_ns < self._next_ns:
+            return
+        if self._next_ns is None or now_ns - self._next_ns >= self._period_ns:
+            self._next_ns = now_ns + self._period_ns
+        else:
+            self._next_ns += self._period_ns
+        self._callback()

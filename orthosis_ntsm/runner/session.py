@@ -1,0 +1,287 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+One experiment run: start the node processes, connect, start, follow, stop.
+
+Every wait here ends on an event: a graph event or a process exit (graph wait), a
+service response, a simulator status on /diagnostics or a wall timer (run), a process
+exit (stop). A process exit is seen by a watcher thread that triggers a guard condition,
+so a node that dies wakes the runner at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import time
+from pathlib import Path
+from typing import Callable
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+from orthosis_ntsm.runner.graph import Link
+from orthosis_ntsm.runner.graph import make_executor
+from orthosis_ntsm.runner.graph import RunError
+from orthosis_ntsm.runner.graph import RunnerNode
+from orthosis_ntsm.runner.procs import NodeProcess
+from orthosis_ntsm.runner.procs import NodeSpec
+from orthosis_ntsm.runner.procs import stop
+from orthosis_ntsm.ros.diagnostics import DIAGNOSTICS
+from orthosis_ntsm.core.topics import CLOCK
+from orthosis_ntsm.core.topics import CONTROLLER_STATE
+from orthosis_ntsm.core.topics import CURRENT_COMMAND
+from orthosis_ntsm.core.topics import HUMAN_TORQUE
+from orthosis_ntsm.core.topics import JOINT_STATES
+from orthosis_ntsm.core.topics import REFERENCE
+
+STALL_LIMIT = 30.0
+"""A lock-step run whose simulated time does not move for this many wall seconds fails."""
+
+GRAPH_TIMEOUT = 60.0
+"""Longest wait for the graph to connect [s] (four Python processes on two cores)."""
+
+
+def expected_links(namespace: str, lockstep: bool,
+                   recorded: tuple[str, ...] | None = None) -> list[Link]:
+    """Return every publisher -> subscriber pair the run needs, with absolute names."""
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+
+    def node(name: str) -> str:
+        return f'{ns}/{name}'
+
+    def topic(name: str) -> str:
+        return name if name.startswith('/') else f'{ns}/{name}'
+
+    sim, ctl, traj, rec = (node('orthosis_sim'), node('ntsm_controller'),
+                           node('trajectory_publisher'), node('bag_recorder'))
+    links = [Link(topic(JOINT_STATES), sim, ctl), Link(topic(REFERENCE), traj, ctl),
+             Link(topic(CURRENT_COMMAND), ctl, sim)]
+    for name, publisher in ((JOINT_STATES, sim), (REFERENCE, traj), (CURRENT_COMMAND, ctl),
+                            (CONTROLLER_STATE, ctl), (HUMAN_TORQUE, sim)):
+        if recorded is None or name in recorded:
+            links.append(Link(topic(name), publisher, rec))
+    if lockstep:
+        links += [Link(CLOCK, sim, ctl), Link(CLOCK, sim, traj), Link(CLOCK, sim, rec)]
+    return links
+
+
+class Session:
+    """Processes and the runner node of one run."""
+
+    def __init__(self, args: argparse.Namespace, specs: list[NodeSpec], env: dict[str, str],
+                 log_dir: Path, duration: float, log: Callable[[str], None]) -> None:
+        """Keep what the run needs; nothing starts before :meth:`run`."""
+        self.args = args
+        self.specs = specs
+        self.env = env
+        self.log_dir = log_dir
+        self.duration = duration
+        self.log = log
+        self.lockstep = args.mode == 'lockstep'
+        self.procs: dict[str, NodeProcess] = {}
+        self.dead: list[NodeProcess] = []
+        self.interrupted = False
+        self._future: Future | None = None
+        self.node: RunnerNode | None = None
+        self._status: dict[str, str] | None = None
+        self._status_handler: Callable[[dict[str, str]], None] | None = None
+
+    # -- events ------------------------------------------------------------------------
+
+    def _on_exit(self, proc: NodeProcess) -> None:
+        """Watcher thread: a node process ended."""
+        if not proc.stopping:
+            self.dead.append(proc)
+            if self.node is not None:
+                self._alarm.trigger()
+
+    def _on_alarm(self) -> None:
+        if self.node is not None:
+            self.node._on_graph_event()
+        if self._future is not None and not self._future.done():
+            try:
+                self.alive()
+            except RunError as exc:
+                self._future.set_exception(exc)
+
+    def _on_signal(self, signum: int, _frame) -> None:
+        self.interrupted = True
+        self._alarm.trigger()
+
+    def alive(self) -> None:
+        """Raise RunError naming the first node that died, or if the user interrupted."""
+        if self.dead:
+            proc = self.dead[0]
+            raise RunError(f'node {proc.name} (pid {proc.pid}) died with exit code '
+                           f'{proc.returncode}; its log {proc.log_path} ends with:\n'
+                           + proc.tail())
+        if self.interrupted:
+            raise RunError('interrupted by a signal')
+
+    # -- phases --------------------------------------------------------------------------
+
+    def run(self, manifest: dict) -> int:
+        """Run the experiment, filling ``manifest``; return the exit code."""
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        self.node = RunnerNode()
+        self._alarm = self.node.create_guard_condition(self._on_alarm)
+        executor = make_executor()
+        executor.add_node(self.node)
+        previous = {sig: signal.signal(sig, self._on_signal)
+                    for sig in (signal.SIGINT, signal.SIGTERM)}
+        code = 1
+        try:
+            code = self._run(executor, manifest)
+        except RunError as exc:
+            manifest['failure'] = str(exc)
+            self.log(f'FAILED: {exc}')
+        finally:
+            self._stop_all(executor, manifest)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            executor.shutdown()
+            self.node.destroy_node()
+            rclpy.try_shutdown()
+        if manifest.get('failure'):
+            code = 1
+        manifest['status'] = 'ok' if code == 0 else 'failed'
+        return code
+
+    def _run(self, executor, manifest: dict) -> int:
+        for spec in self.specs:
+            proc = NodeProcess(spec, self.env, self.log_dir, self._on_exit)
+            self.procs[spec.key] = proc
+            self.log(f'started {proc.name} pid {proc.pid} (log {proc.log_path})')
+        manifest['nodes'] = {key: {'name': p.name, 'pid': p.pid, 'command': p.command,
+                                   'log': str(p.log_path)} for key, p in self.procs.items()}
+        links = expected_links(self.args.namespace, self.lockstep)
+        sim_fqn = links[0].publisher
+        if self.lockstep:
+            # The simulator's status (2 Hz, and at once when it reaches the duration) is
+            # how the runner follows a lock-step run: a /clock subscription would add a
+            # 1 kHz reader to the loop.
+            self.node.follow_status(sim_fqn, self._on_status)
+            links.append(Link(DIAGNOSTICS, sim_fqn, self.node.get_fully_qualified_name()))
+        took = self.node.wait_for_graph(executor, links, [f'{sim_fqn}/start'], self.alive,
+                                        GRAPH_TIMEOUT)
+        self.log(f'graph connected in {took:.2f} s ({len(links)} links)')
+        manifest['graph_connect_s'] = took
+        manifest['parameters'] = self.parameters(executor)
+        message = self.node.start_sim(executor, sim_fqn)
+        wall_start = time.monotonic()
+        self.log(message)
+        # Real time: the trajectory keeps the time of its first tick as its origin. Moving
+        # its time_origin to the simulator's t0 now would step the reference by the graph's
+        # start-up time, and the controller's reference guard faults on a step (seen: a
+        # 0.21 rad step latched FAULT at the start of a real-time soak).
+        self._follow(executor, wall_start)
+        wall = time.monotonic() - wall_start
+        manifest['wall_time_s'] = wall
+        manifest['realtime_factor'] = self.duration / wall if wall > 0 else None
+        self.log(f'done: {self.duration:g} s simulated in {wall:.2f} s wall '
+                 f'({self.duration / wall:.2f}x real time)')
+        manifest['parameters'].update(self.parameters(executor))
+        if self._status is not None:
+            manifest['simulator_status'] = dict(self._status)   # steps, stalls, waits, ...
+        return 0
+
+    def _on_status(self, values: dict[str, str]) -> None:
+        self._status = values
+        if self._status_handler is not None:
+            self._status_handler(values)
+
+    def _follow(self, executor, wall_start: float) -> None:
+        """Return when the run has lasted its duration; raise RunError if it fails."""
+        self._future = Future()
+        state = {'second': 0, 't': None, 'moved': time.monotonic()}
+
+        def report(t: float) -> None:
+            wall = time.monotonic() - wall_start
+            self.log(f't = {t:.0f} s / {self.duration:g} s ({t / wall:.2f}x real time)')
+
+        def on_status(values: dict[str, str]) -> None:
+            t = float(values.get('t', 'nan'))
+            if t != state['t']:
+                state['t'], state['moved'] = t, time.monotonic()
+            while state['second'] + 1 <= t and state['second'] + 1 < self.duration:
+                state['second'] += 1
+                report(state['second'])
+            if values.get('phase') == 'finished' and not self._future.done():
+                self._future.set_result(True)
+
+        def on_wall() -> None:
+            elapsed = time.monotonic() - wall_start
+            if self.lockstep:
+                if time.monotonic() - state['moved'] > STALL_LIMIT:
+                    self._future.set_exception(RunError(
+                        f'simulated time has not moved for {STALL_LIMIT:g} s'))
+                return
+            if elapsed >= self.duration:
+                if not self._future.done():
+                    self._future.set_result(True)
+            else:
+                report(elapsed)
+
+        timers = [self.node.create_timer(1.0, on_wall)]
+        if self.lockstep:
+            self._status_handler = on_status
+            if self._status is not None:
+                on_status(self._status)   # the simulator may have finished already
+        else:
+            timers.append(self.node.create_timer(self.duration, on_wall))
+        self._on_alarm()
+        try:
+            while not self._future.done():
+                executor.spin_once(timeout_sec=1.0)
+            self._future.result()
+        finally:
+            self._status_handler = None
+            for timer in timers:
+                self.node.destroy_timer(timer)
+
+    def parameters(self, executor) -> dict[str, dict]:
+        """Return ``{node fqn: {name: value}}`` of every live node."""
+        ns = self.args.namespace.strip('/')
+        result = {}
+        for key, proc in self.procs.items():
+            if proc.returncode is not None:
+                continue
+            fqn = f'/{ns}/{proc.name}' if ns else f'/{proc.name}'
+            try:
+                result[fqn] = self.node.parameters(executor, fqn)
+            except RunError as exc:
+                self.log(f'parameters of {fqn} not read: {exc}')
+        return result
+
+    def _stop_all(self, executor, manifest: dict) -> None:
+        """
+        Stop the nodes and record exit codes and leftovers.
+
+        The controller goes first: stopped after the simulator, its stall watchdog would
+        fault and publish 0 A until its own stop, and those commands would land in the bag.
+        The recorder goes last, so the bag is complete.
+        """
+        if not self.procs:
+            return
+        waves = [['controller'], [key for key in self.procs
+                                  if key not in ('controller', 'recorder')], ['recorder']]
+        for wave in waves:
+            procs = [self.procs[key] for key in wave if key in self.procs]
+            if procs:
+                self.log('stopping ' + ', '.join(p.name for p in procs))
+                stop(procs, log=self.log)
+        manifest['exit_codes'] = {p.name: p.returncode for p in self.procs.values()}
+        manifest['orphans'] = [p.name for p in self.procs.values() if p.group_alive()]
+        manifest['died'] = [p.name for p in self.dead]
+        dead = {p.name for p in self.dead}
+        bad = {name: code for name, code in manifest['exit_codes'].items()
+               if code not in (0, -signal.SIGINT) and name not in dead}
+        manifest['shutdown_errors'] = bad
+        if bad:
+            # A node that fails while stopping (after the run's data are in) is reported
+            # but does not fail the run; a node that dies during the run does.
+            self.log(f'WARNING: nodes exited with errors after SIGINT: {bad} (see their logs)')
+        self.log('exit codes: ' + ', '.join(
+            f'{name} {code}' for name, code in manifest['exit_codes'].items()))
