@@ -290,7 +290,10 @@ def inject(obs: Observer, graph: Graph, label: str, mode: str, count: int,
                       f'{rejected} rejections counted', after=mark)
     obs.wait_commands(100, 'commands after the fault', 10.0, graph.live())
     commands = [u for _t, u in obs.commands[first:]]
-    # controller_state carries the state and the command sent in one message
+    # controller_state carries the state and the command sent in one message; it may
+    # arrive later than current_command and /diagnostics, so wait for its FAULT samples
+    obs.wait_for(lambda: sum(code == FAULT_CODE for _t, code, _u in obs.outputs[first_output:])
+                 >= 100, 'controller_state in FAULT', 10.0, graph.live())
     outputs = obs.outputs[first_output:]
     zero_once_faulted = any(code == FAULT_CODE for _t, code, _u in outputs) and all(
         u == 0.0 for _t, code, u in outputs if code != ENABLED_CODE)
@@ -332,6 +335,8 @@ def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
                       after=mark)
         obs.wait_commands(200, 'commands after the release', 10.0, graph.live())
         still = obs.last_diag()['state']
+        obs.wait_for(lambda: sum(code == ESTOP_CODE for _t, code, _u in obs.outputs[first_output:])
+                     > 200, 'controller_state in ESTOP', 10.0, graph.live())
         outputs = obs.outputs[first_output:]
         stopped = [u for _t, code, u in outputs if code == ESTOP_CODE]
         enabled = obs.enable(True)
