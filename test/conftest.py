@@ -14,11 +14,12 @@ from orthosis_ntsm.ros.env import localhost_env
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 # Domain ids used here: 1..100 (0 is everybody's default; Fast DDS' port formula allows
-# up to 232 but ids above 101 collide with ephemeral ports on Linux).
-DOMAIN_LOW = 1
-DOMAIN_HIGH = 100
+# up to 232 but ids above 101 collide with ephemeral ports on Linux). Suites run side by
+# side on one machine get disjoint ranges with ORTHOSIS_TEST_DOMAINS=LOW-HIGH.
+DOMAIN_LOW, DOMAIN_HIGH = (int(x) for x in os.environ.get('ORTHOSIS_TEST_DOMAINS', '1-100')
+                           .split('-'))
 
-# No DDS traffic off the loopback, whatever the shell says (design.md section 7); and the
+# No DDS traffic off the loopback, whatever the shell says; and the
 # package's Fast DDS profile (faster discovery), inherited by every process a test starts.
 os.environ.update(localhost_env(os.environ))
 os.environ.pop('ROS_STATIC_PEERS', None)
