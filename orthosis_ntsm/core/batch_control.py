@@ -1,0 +1,106 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``Controller`` for many runs at once: filter, velocity, law and limit over numpy arrays.
+
+Each run is built from its own scalar ``Controller`` (so gains and settings are validated
+and defaulted in one place) and then stepped with the scalar code's operations in the
+same order, so every command is bit-identical to ``Controller.step`` (test_batch).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from orthosis_ntsm.core.controllers import Controller
+from orthosis_ntsm.core.law import NtsmLaw
+
+NTSM_GAINS = ('alpha_s', 'gamma_s', 'alpha_r', 'beta_r', 'gamma_r', 'a0', 'a1', 'a2',
+              'kappa', 'lambda', 'delta')
+
+
+def _column(values) -> np.ndarray:
+    return np.array([float(v) for v in values])
+
+
+class BatchController:
+    """The measurement pipeline and law of each run's ``Controller``, stepped together."""
+
+    def __init__(self, controllers: Sequence[Controller]) -> None:
+        self.runs = len(controllers)
+        self.a = _column(c.position_filter._a for c in controllers)
+        self.estimate = np.array([c.estimate_velocity for c in controllers])
+        self.a_v = _column(c.velocity_estimator._smooth._a for c in controllers)
+        self.limit = _column(c.law.limit.max_current for c in controllers)
+        self.ntsm = np.array([isinstance(c.law, NtsmLaw) for c in controllers])
+        gains = [c.law.gains for c in controllers]
+        self.g = {name: _column(g.get(name, 1.0) for g in gains) for name in NTSM_GAINS}
+        self.inv_as_gs = 1.0 / (self.g['alpha_s'] * self.g['gamma_s'])
+        self.two_minus_gs = 2.0 - self.g['gamma_s']
+        pid = [c.law for c in controllers]
+        self.kp = _column(0.0 if n else law._kp for n, law in zip(self.ntsm, pid))
+        self.ki = _column(0.0 if n else law._ki for n, law in zip(self.ntsm, pid))
+        self.kd = _column(0.0 if n else law._kd for n, law in zip(self.ntsm, pid))
+        self.y = None
+        self.last = None
+        self.v = np.zeros(self.runs)
+        self.integral = np.zeros(self.runs)
+
+    def step(self, position: np.ndarray, velocity: np.ndarray, theta_d, theta_d_dot,
+             theta_d_ddot, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return (u, u_raw, saturated) for one sample of every run."""
+        if self.y is None:
+            self.y = position.copy()
+        else:
+            self.y = self.y + self.a * (position - self.y)
+        theta = self.y
+        if self.estimate.any():
+            velocity = np.where(self.estimate, self._estimate(theta, dt), velocity)
+        e = theta_d - theta
+        e_dot = theta_d_dot - velocity
+        u_raw = np.zeros(self.runs)
+        if self.ntsm.any():
+            u_raw = np.where(self.ntsm, self._ntsm(theta, velocity, e, e_dot, theta_d_ddot),
+                             u_raw)
+        pid = ~self.ntsm
+        if pid.any():
+            candidate = np.where(self.ki != 0.0, self.integral + e * dt, 0.0)
+            u_pid = self.kp * e + self.ki * candidate + self.kd * e_dot
+            u_raw = np.where(pid, u_pid, u_raw)
+        u, saturated = self._limit(u_raw)
+        if pid.any():
+            keep = pid & (~saturated | ((u_raw > 0.0) != (e > 0.0)))
+            self.integral = np.where(keep, candidate, self.integral)
+        return u, u_raw, saturated
+
+    def _estimate(self, theta: np.ndarray, dt: float) -> np.ndarray:
+        """``VelocityEstimator.update``: backward difference, then its low-pass."""
+        if self.last is None:
+            self.last = theta.copy()
+            self.v = np.zeros(self.runs)
+            return self.v
+        raw = (theta - self.last) / dt
+        self.last = theta.copy()
+        self.v = self.v + self.a_v * (raw - self.v)
+        return self.v
+
+    def _ntsm(self, theta, theta_dot, e, e_dot, theta_d_ddot) -> np.ndarray:
+        """Eq. (25) with sgn replaced by eq. (46), as ``NtsmLaw.update``."""
+        g = self.g
+        abs_e_dot = np.abs(e_dot)
+        s = e + g['alpha_s'] * np.copysign(abs_e_dot ** g['gamma_s'], e_dot)
+        p = g['a0'] + g['a1'] * np.abs(np.cos(theta)) + g['a2'] * np.abs(theta_dot)
+        switching = (g['beta_r'] * np.abs(s) ** g['gamma_r'] + p + np.abs(theta_d_ddot)
+                     + self.inv_as_gs * abs_e_dot ** self.two_minus_gs + g['kappa'])
+        delta = g['delta']
+        sat = np.where(s > delta, 1.0, np.where(s < -delta, -1.0, s / delta))
+        return g['lambda'] * (g['alpha_r'] * s + sat * switching)
+
+    def _limit(self, u_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``CurrentLimit.apply``: clip, and a non-finite command gives 0 A."""
+        finite = np.isfinite(u_raw)
+        high, low = u_raw > self.limit, u_raw < -self.limit
+        u = np.where(high, self.limit, np.where(low, -self.limit, u_raw))
+        return np.where(finite, u, 0.0), high | low | ~finite

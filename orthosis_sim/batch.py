@@ -1,0 +1,136 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Many offline runs stepped together: ``closed_loop.simulate`` over numpy arrays.
+
+``simulate_batch`` gives each case the ``SimResult`` that ``simulate`` gives it, series
+and metrics bit-identical (test_batch), at a fraction of the time per run: the plant,
+human torque, encoder and controller of every run advance in one array operation.
+Cases of different control periods, sub-steps or lengths are run as separate groups.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from orthosis_ntsm.core.batch_control import BatchController
+from orthosis_ntsm.core.controllers import Controller
+from orthosis_ntsm.core.law import sliding_variable
+from orthosis_sim import batch_plant
+from orthosis_sim.batch_plant import PlantArrays
+from orthosis_sim.batch_world import EncoderArrays, HumanArrays
+from orthosis_sim.closed_loop import reference_of, SERIES, SimResult, surface_gains
+from orthosis_sim.scenario import Scenario
+
+METRIC_SERIES = ('t', 'e', 'e_dot', 's', 'u')
+"""The series ``SimResult.metrics`` reads; the default of ``simulate_batch``."""
+_RECORDED = ('theta', 'theta_dot', 'position', 'theta_d', 'theta_d_dot', 'theta_d_ddot',
+             'u', 'u_raw', 'saturated', 'tau_human')
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of ``simulate``: its scenario, law, gains, length and controller settings."""
+
+    scenario: Scenario
+    law: str = 'ntsm'
+    gains: Mapping[str, float] = field(default_factory=dict)
+    duration: float | None = None
+    settings: Mapping[str, object] | None = None
+
+    @property
+    def steps(self) -> int:
+        """Return the number of control periods of the run."""
+        s = self.scenario
+        return int(round((s.duration if self.duration is None else self.duration)
+                         / s.control_period))
+
+    def controller(self) -> Controller:
+        """Return the scalar controller ``simulate`` would build for this case."""
+        s = self.scenario
+        return Controller(self.law, dict(self.gains),
+                          {'current_limit': s.current_limit,
+                           'filter_cutoff_hz': s.filter_cutoff_hz, **(self.settings or {})},
+                          dt=s.control_period)
+
+
+def simulate_batch(cases: Sequence[Case],
+                   series: Iterable[str] = METRIC_SERIES) -> list[SimResult]:
+    """Return ``simulate(case...)`` of every case, in order, keeping only ``series``."""
+    names = tuple(series)
+    unknown = set(names) - set(SERIES)
+    if unknown:
+        raise ValueError(f'unknown series {sorted(unknown)[0]!r}')
+    results: list[SimResult | None] = [None] * len(cases)
+    groups: dict[tuple, list[int]] = {}
+    for i, case in enumerate(cases):
+        key = (case.scenario.control_period, case.scenario.substeps, case.steps)
+        groups.setdefault(key, []).append(i)
+    for (dt, substeps, steps), members in groups.items():
+        group = [cases[i] for i in members]
+        for i, result in zip(members, _run_group(group, float(dt), substeps, steps, names)):
+            results[i] = result
+    return results  # type: ignore[return-value]
+
+
+def _references(scenarios: Sequence[Scenario]):
+    """Return the distinct references and, per run, the index of its own."""
+    keys: dict[tuple, int] = {}
+    index = [keys.setdefault(tuple(sorted(s.reference.items())), len(keys))
+             for s in scenarios]
+    refs = [None] * len(keys)
+    for s, i in zip(scenarios, index):
+        refs[i] = refs[i] or reference_of(s)
+    return refs, np.array(index)
+
+
+def _run_group(cases: Sequence[Case], dt: float, substeps: int, n: int,
+               names: tuple[str, ...]) -> list[SimResult]:
+    """Run cases that share the control period, sub-steps and length."""
+    scenarios = [c.scenario for c in cases]
+    controllers = [c.controller() for c in cases]
+    control = BatchController(controllers)
+    plant = PlantArrays.of([s.plant for s in scenarios])
+    human = HumanArrays([s.human for s in scenarios], np.arange(n + 1) * dt)
+    encoder = EncoderArrays([s.encoder for s in scenarios], n)
+    refs, ref_index = _references(scenarios)
+    theta = np.array([float(s.initial_theta) for s in scenarios])
+    theta_dot = np.array([float(s.initial_theta_dot) for s in scenarios])
+    tau_human = human.torque(0, 0.0, theta_dot)
+    full = set(names) - set(METRIC_SERIES)
+    kept = [name for name in _RECORDED if full & {name} or name in
+            ('theta_dot', 'position', 'theta_d', 'theta_d_dot', 'u')]
+    rec = {name: np.empty((n, len(cases))) for name in kept}
+    for k in range(n):
+        t = k * dt
+        position = encoder.measure(k, theta)
+        samples = [ref.sample(t) for ref in refs]
+        if len(refs) == 1:
+            theta_d, theta_d_dot, theta_d_ddot = samples[0]
+        else:
+            theta_d, theta_d_dot, theta_d_ddot = np.array(samples)[ref_index].T
+        u, u_raw, saturated = control.step(position, theta_dot, theta_d, theta_d_dot,
+                                           theta_d_ddot, dt)
+        row = {'theta': theta, 'theta_dot': theta_dot, 'position': position,
+               'theta_d': theta_d, 'theta_d_dot': theta_d_dot, 'theta_d_ddot': theta_d_ddot,
+               'u': u, 'u_raw': u_raw, 'saturated': saturated, 'tau_human': tau_human}
+        for name in kept:
+            rec[name][k] = row[name]
+        theta, theta_dot = batch_plant.step(plant, theta, theta_dot, u, tau_human, dt,
+                                            substeps)
+        tau_human = human.torque(k + 1, (k + 1) * dt, theta_dot)
+    t = np.arange(n) * dt
+    results = []
+    for r, (case, controller) in enumerate(zip(cases, controllers)):
+        cols = {name: np.ascontiguousarray(rec[name][:, r]) for name in kept}
+        cols['t'] = t
+        cols['e'] = cols['theta_d'] - cols['position']
+        cols['e_dot'] = cols['theta_d_dot'] - cols['theta_dot']
+        g = surface_gains(dict(case.gains))
+        cols['s'] = sliding_variable(cols['e'], cols['e_dot'], g['alpha_s'], g['gamma_s'])
+        results.append(SimResult(case.scenario, case.law, dict(controller.law.gains),
+                                 {name: cols[name] for name in SERIES if name in names}))
+    return results

@@ -1,0 +1,164 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Eq. (3) for many knees at once: ``orthosis_sim.plant.Plant`` over numpy arrays.
+
+Every operation is the scalar plant's, in the same order, so each run's state is
+bit-identical to ``Plant.step`` of its own parameters (test_batch holds them equal).
+The Karnopp stick-slip branches become masks; the rare zero crossings are worked on the
+subset of runs that cross.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from orthosis_sim.plant import PlantParams
+
+
+@dataclass
+class PlantArrays:
+    """The constants of eq. (3), one entry per run (see ``plant._make_substep``)."""
+
+    inv_j: np.ndarray
+    mgl: np.ndarray
+    kv: np.ndarray
+    ks: np.ndarray
+    stiction: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    k_stop: np.ndarray
+    c_stop: np.ndarray
+    knee: np.ndarray | None
+    """(8, runs): a1, -b1, a2, b2, a3, -b3, a0, damping; None when no run has a knee."""
+    has_knee: np.ndarray
+    all_knee: bool
+    smooth: np.ndarray
+    """True where ks == 0 and stiction == 0: the scalar plant then runs plain RK4."""
+    torque_constant: np.ndarray
+
+    @classmethod
+    def of(cls, params: Sequence[PlantParams]) -> 'PlantArrays':
+        """Return the arrays of ``params``, one run each."""
+        def col(get) -> np.ndarray:
+            return np.array([float(get(p)) for p in params])
+        has_knee = np.array([p.passive_knee is not None for p in params])
+        knee = None
+        if has_knee.any():
+            names = ('a1', 'b1', 'a2', 'b2', 'a3', 'b3', 'a0', 'damping')
+            knee = np.array([[0.0 if p.passive_knee is None else getattr(p.passive_knee, n)
+                              for p in params] for n in names])
+            knee[[1, 5]] *= -1.0
+        ks, stiction = col(lambda p: p.coulomb), col(lambda p: p.stiction)
+        return cls(inv_j=col(lambda p: 1.0 / p.inertia), mgl=col(lambda p: p.mgl),
+                   kv=col(lambda p: p.viscous), ks=ks, stiction=stiction,
+                   low=col(lambda p: p.range_low), high=col(lambda p: p.range_high),
+                   k_stop=col(lambda p: p.end_stop_stiffness),
+                   c_stop=col(lambda p: p.end_stop_damping), knee=knee, has_knee=has_knee,
+                   all_knee=bool(has_knee.all()),
+                   smooth=(ks == 0.0) & (stiction == 0.0),
+                   torque_constant=col(lambda p: p.torque_constant))
+
+    def take(self, idx: np.ndarray) -> 'PlantArrays':
+        """Return the arrays of the runs ``idx`` only."""
+        return PlantArrays(**{name: (None if value is None else
+                                     value[:, idx] if name == 'knee' else
+                                     value if name == 'all_knee' else value[idx])
+                              for name, value in vars(self).items()})
+
+
+def torque(p: PlantArrays, th: np.ndarray, v, base: np.ndarray) -> np.ndarray:
+    """Net torque except Coulomb friction at (th, v); ``base`` = tau_ext - friction."""
+    tau = np.cos(th)
+    tau *= p.mgl
+    tau += base
+    tau -= p.kv * v
+    if p.knee is not None:
+        a1, nb1, a2, b2, a3, nb3, a0, c_knee = p.knee
+        knee = np.exp(nb1 * th)
+        knee *= a1
+        knee -= a2 * np.exp(b2 * th)
+        knee += a3 * np.exp(nb3 * th)
+        knee += a0
+        knee -= c_knee * v
+        if p.all_knee:
+            tau += knee
+        else:
+            tau = np.where(p.has_knee, tau + knee, tau)
+    below, above = th < p.low, th > p.high
+    if below.any():
+        stop = p.k_stop * (p.low - th) - p.c_stop * v
+        tau = np.where(below & (stop > 0.0), tau + stop, tau)
+    if above.any():
+        stop = -p.k_stop * (th - p.high) - p.c_stop * v
+        tau = np.where(above & (stop < 0.0), tau + stop, tau)
+    return tau
+
+
+def rk4(p: PlantArrays, th: np.ndarray, v, base: np.ndarray, h) -> tuple:
+    """One classical RK4 step of (th, v) with constant ``base`` torque, for every run."""
+    k1v = torque(p, th, v, base) * p.inv_j
+    hh = 0.5 * h
+    v2 = v + hh * k1v
+    k2v = torque(p, th + hh * v, v2, base) * p.inv_j
+    v3 = v + hh * k2v
+    k3v = torque(p, th + hh * v2, v3, base) * p.inv_j
+    v4 = v + h * k3v
+    k4v = torque(p, th + h * v3, v4, base) * p.inv_j
+    return (th + h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0,
+            v + h * (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0)
+
+
+def _direction(net: np.ndarray) -> np.ndarray:
+    return np.where(net > 0.0, 1.0, -1.0)
+
+
+def substep(p: PlantArrays, th: np.ndarray, v: np.ndarray, tau_ext: np.ndarray,
+            h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Advance every run one sub-step with Karnopp stick-slip friction."""
+    sign = _direction(v)
+    zero = v == 0.0
+    stuck = np.zeros(th.shape, dtype=bool)
+    zi = np.flatnonzero(zero & ~p.smooth)
+    if len(zi):
+        sub = p.take(zi)
+        net = torque(sub, th[zi], 0.0, tau_ext[zi])
+        stuck[zi] = (-sub.stiction <= net) & (net <= sub.stiction)
+        sign[zi] = _direction(net)
+    th1, v1 = rk4(p, th, v, tau_ext - p.ks * sign, h)
+    new_th = np.where(stuck, th, th1)
+    new_v = np.where(stuck, 0.0, v1)
+    back = ~(v1 * sign >= 0.0) & ~stuck & ~p.smooth
+    new_th = np.where(back & zero, th, new_th)
+    new_v = np.where(back & zero, 0.0, new_v)
+    ci = np.flatnonzero(back & ~zero)
+    if len(ci):
+        new_th[ci], new_v[ci] = _split(p.take(ci), th[ci], v[ci], v1[ci], sign[ci],
+                                       tau_ext[ci], h)
+    return new_th, new_v
+
+
+def _split(p: PlantArrays, th, v, v1, sign, tau_ext, h) -> tuple[np.ndarray, np.ndarray]:
+    """Split the sub-step of runs whose velocity crosses zero inside it, at the crossing."""
+    frac = v / (v - v1)
+    thc, _ = rk4(p, th, v, tau_ext - p.ks * sign, h * frac)
+    net = torque(p, thc, 0.0, tau_ext)
+    stuck = (-p.stiction <= net) & (net <= p.stiction)
+    sign = _direction(net)
+    th2, v2 = rk4(p, thc, 0.0, tau_ext - p.ks * sign, h * (1.0 - frac))
+    out_th = np.where(stuck, thc, th2)
+    out_v = np.where(stuck | (v2 * sign < 0.0), 0.0, v2)
+    return out_th, out_v
+
+
+def step(p: PlantArrays, theta: np.ndarray, theta_dot: np.ndarray, current: np.ndarray,
+         tau_human: np.ndarray, dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Advance every run by ``dt`` with ``current`` and ``tau_human`` held (Plant.step)."""
+    tau_ext = p.torque_constant * current + tau_human
+    h = dt / substeps
+    for _ in range(substeps):
+        theta, theta_dot = substep(p, theta, theta_dot, tau_ext, h)
+    return theta, theta_dot

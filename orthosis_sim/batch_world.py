@@ -1,0 +1,124 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Human torque scripts and encoders of many runs at once, bit-identical to the scalar ones.
+
+Seeded noise is drawn by the scalar objects themselves (the same generators, in the same
+order), so a run's noise does not depend on which batch it is in.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import Sequence
+
+import numpy as np
+
+from orthosis_sim.human import HumanTorque
+from orthosis_sim.scenario import EncoderConfig
+
+
+def raised_cosine_envelopes(t: float, start: np.ndarray, end: np.ndarray,
+                            ramp: np.ndarray) -> np.ndarray:
+    """Return ``human.raised_cosine_envelope`` of time ``t`` for arrays of windows."""
+    safe = np.where(ramp > 0.0, ramp, 1.0)
+    rise = 0.5 - 0.5 * np.cos(math.pi * (t - start) / safe)
+    fall = 0.5 - 0.5 * np.cos(math.pi * (end - t) / safe)
+    env = np.where(t > end - ramp, fall, 1.0)
+    env = np.where(t < start + ramp, rise, env)
+    env = np.where(ramp <= 0.0, 1.0, env)
+    return np.where((t <= start) | (t >= end), 0.0, env)
+
+
+def exact_tanh(x: np.ndarray) -> np.ndarray:
+    """Return math.tanh of each entry (numpy's SIMD tanh may differ by an ulp)."""
+    return np.fromiter(map(math.tanh, x.tolist()), dtype=float, count=len(x))
+
+
+class HumanArrays:
+    """
+    ``HumanTorque.torque`` summed to tau_k + tau_d, for one script per run.
+
+    Windows are padded to the longest list with windows that never open; the noise of
+    each run is taken from its own script, period by period, up front.
+    """
+
+    def __init__(self, humans: Sequence[HumanTorque], times: np.ndarray) -> None:
+        runs = len(humans)
+        width = max((len(h.windows) for h in humans), default=0)
+        self.width = width
+        shape = (width, runs)
+        self.start = np.full(shape, math.inf)
+        self.end = np.full(shape, -math.inf)
+        self.ramp = np.zeros(shape)
+        self.scale = np.zeros(shape)
+        self.on_k = np.zeros(shape, dtype=bool)
+        for r, human in enumerate(humans):
+            for w, window in enumerate(human.windows):
+                self.start[w, r], self.end[w, r] = window.start, window.end
+                self.ramp[w, r] = window.ramp
+                self.scale[w, r] = window.sign * window.magnitude
+                self.on_k[w, r] = window.channel == 'tau_k'
+        self.velocity_scale = np.array([h.velocity_scale for h in humans])
+        self.constant = np.array([h.constant for h in humans])
+        self.amplitude = np.array([h.amplitude for h in humans])
+        self.omega = np.array([2.0 * math.pi * h.frequency for h in humans])
+        self.phase = np.array([h.phase for h in humans])
+        self.any_wave = bool((self.amplitude != 0.0).any())
+        noisy = [r for r, h in enumerate(humans) if h.noise_std != 0.0]
+        self.noise = None
+        if noisy:
+            self.noise = np.zeros((len(times), runs))
+            for r in noisy:
+                self.noise[:, r] = [humans[r].noise(float(t)) for t in times]
+
+    def torque(self, k: int, t: float, theta_dot: np.ndarray) -> np.ndarray:
+        """Return tau_k + tau_d [N m] of every run at period ``k`` (time ``t``)."""
+        runs = len(theta_dot)
+        tau_k = np.zeros(runs)
+        tau_d = np.zeros(runs)
+        for w in range(self.width):
+            active = (self.start[w] < t) & (t < self.end[w])
+            idx = np.flatnonzero(active)
+            if not len(idx):
+                continue
+            env = raised_cosine_envelopes(t, self.start[w, idx], self.end[w, idx],
+                                          self.ramp[w, idx])
+            value = self.scale[w, idx] * env * exact_tanh(theta_dot[idx]
+                                                          / self.velocity_scale[idx])
+            on_k = self.on_k[w, idx]
+            tau_k[idx] = np.where(on_k, tau_k[idx] + value, tau_k[idx])
+            tau_d[idx] = np.where(on_k, tau_d[idx], tau_d[idx] + value)
+        tau_d = tau_d + self.constant
+        if self.any_wave:
+            wave = self.amplitude * np.sin(self.omega * t + self.phase)
+            tau_d = np.where(self.amplitude != 0.0, tau_d + wave, tau_d)
+        if self.noise is not None:
+            tau_d = tau_d + self.noise[k]
+        return tau_k + tau_d
+
+
+class EncoderArrays:
+    """``sensor.Encoder.measure`` for one encoder per run, noise drawn up front."""
+
+    def __init__(self, configs: Sequence[EncoderConfig], steps: int) -> None:
+        counts = np.array([c.counts_per_rev for c in configs], dtype=float)
+        self.quantised = counts > 0
+        self.resolution = np.where(self.quantised, 2.0 * math.pi / np.where(
+            self.quantised, counts, 1.0), 1.0)
+        self.noise = None
+        if any(c.noise_std for c in configs):
+            self.noise = np.zeros((steps, len(configs)))
+            for r, c in enumerate(configs):
+                if c.noise_std:
+                    rng = random.Random(c.seed)
+                    std = float(c.noise_std)
+                    self.noise[:, r] = [rng.gauss(0.0, std) for _ in range(steps)]
+
+    def measure(self, k: int, theta: np.ndarray) -> np.ndarray:
+        """Return the reading at period ``k`` of the true angles ``theta`` [rad]."""
+        if self.noise is not None:
+            theta = theta + self.noise[k]
+        counted = np.floor(theta / self.resolution) * self.resolution
+        return np.where(self.quantised, counted, theta)

@@ -1,0 +1,183 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""The batch simulator equals ``simulate`` run by run, and each batch piece its scalar one."""
+
+from dataclasses import replace
+import math
+import random
+
+import numpy as np
+import pytest
+
+from orthosis_ntsm.core.batch_control import BatchController
+from orthosis_ntsm.core.controllers import Controller
+from orthosis_sim import batch_plant
+from orthosis_sim.batch import Case, simulate_batch
+from orthosis_sim.batch_plant import PlantArrays
+from orthosis_sim.batch_world import EncoderArrays, HumanArrays, raised_cosine_envelopes
+from orthosis_sim.closed_loop import SERIES, simulate
+from orthosis_sim.human import EffortWindow, HumanTorque, raised_cosine_envelope
+from orthosis_sim.plant import Plant
+from orthosis_sim.scenario import EncoderConfig, load_scenario
+
+LAWS = ('ntsm', 'pid', 'pi', 'pd', 'p')
+
+
+def _varied_cases(count: int, seed: int = 7, duration: float = 1.5) -> list[Case]:
+    """Return ``count`` cases spread over scenarios, laws, plants, noise and settings."""
+    rng = random.Random(seed)
+    bases = [load_scenario(name) for name in ('dummy', 'subject1', 'subject2')]
+    cases = []
+    for i in range(count):
+        base = bases[i % len(bases)]
+        law = LAWS[i % len(LAWS)]
+        coulomb = 0.0 if i % 7 == 3 else rng.uniform(0.2, 1.0)
+        plant = replace(base.plant, inertia=base.plant.inertia * rng.uniform(0.7, 1.3),
+                        coulomb=coulomb, stiction=coulomb * rng.uniform(1.0, 2.0),
+                        viscous=rng.uniform(0.0, 0.5))
+        windows = (EffortWindow('assistive', 0.2, 0.9, rng.uniform(0.0, 6.0), 0.2, 'tau_k'),
+                   EffortWindow('resistive', 0.5, 1.3, rng.uniform(0.0, 6.0), 0.0, 'tau_d'))
+        human = HumanTorque(windows=windows[:i % 3], constant=rng.uniform(-1.0, 1.0),
+                            amplitude=rng.choice([0.0, 2.0]), frequency=3.0, phase=0.3,
+                            noise_std=rng.choice([0.0, 0.5]), noise_seed=i)
+        encoder = EncoderConfig(counts_per_rev=rng.choice([0, 1024, 8192]),
+                                noise_std=rng.choice([0.0, 1e-3]), seed=i + 1)
+        reference = {**base.reference, 'amplitude': rng.choice([math.pi / 6.0, 0.4])}
+        scenario = replace(base, plant=plant, human=human, encoder=encoder,
+                           reference=reference, filter_cutoff_hz=rng.choice([0.0, 100.0]),
+                           current_limit=rng.choice([2.0, 8.0]),
+                           initial_theta=rng.choice([base.initial_theta, 0.001]),
+                           initial_theta_dot=rng.choice([base.initial_theta_dot, 0.0, -3.0]))
+        gains = ({'lambda': rng.uniform(0.5, 3.0), 'delta': rng.uniform(0.01, 0.2)}
+                 if law == 'ntsm' else {'kp': rng.uniform(5.0, 60.0)})
+        settings = {'estimate_velocity': True} if i % 4 == 1 else None
+        cases.append(Case(scenario, law, gains, duration, settings))
+    return cases
+
+
+@pytest.fixture(scope='module')
+def varied():
+    cases = _varied_cases(30)
+    alone = [simulate(c.scenario, c.law, c.gains, c.duration, c.settings) for c in cases]
+    return cases, simulate_batch(cases, SERIES), alone
+
+
+def test_every_run_equals_simulate_to_the_bit(varied):
+    for case, result, alone in zip(*varied):
+        for name in SERIES:
+            assert np.array_equal(alone.series[name], result.series[name]), \
+                (case.scenario.name, case.law, name)
+        assert alone.gains == result.gains
+
+
+def test_every_metric_equals_simulate_to_1e9_relative(varied):
+    for case, result, alone in zip(*varied):
+        assert _close(result.metrics(), alone.metrics()), (case.scenario.name, case.law)
+
+
+def _close(got, want) -> bool:
+    """Return True when every float agrees to 1e-9 relative (NaN with NaN), the rest exactly."""
+    if isinstance(want, dict):
+        return set(got) == set(want) and all(_close(got[k], want[k]) for k in want)
+    if isinstance(want, list):
+        return len(got) == len(want) and all(map(_close, got, want))
+    if isinstance(want, float):
+        return got == pytest.approx(want, rel=1e-9, nan_ok=True)
+    return got == want
+
+
+def test_the_cases_exercise_every_branch(varied):
+    cases, results, _ = varied
+    # stick-slip: some runs stand still (theta_dot exactly 0) for a while; end stops and the
+    # current limit are reached; so the equality above covers those branches
+    assert any(np.count_nonzero(r.theta_dot == 0.0) > 5 for r in results)
+    assert any((r.theta < 0.0).any() for r in results)
+    assert any(r.saturated.any() for r in results)
+    assert {c.law for c in cases} == set(LAWS)
+
+
+def test_a_run_does_not_depend_on_its_batch_mates():
+    cases = _varied_cases(6, seed=3)
+    together = simulate_batch(cases)
+    alone = simulate_batch(cases[2:3])
+    assert np.array_equal(together[2].e, alone[0].e)
+
+
+def test_cases_of_different_lengths_come_back_in_order():
+    dummy = load_scenario('dummy')
+    cases = [Case(dummy, 'ntsm', {}, 0.3), Case(dummy, 'pid', {}, 0.2),
+             Case(dummy, 'ntsm', {}, 0.3)]
+    results = simulate_batch(cases)
+    assert [len(r.t) for r in results] == [300, 200, 300]
+    assert [r.law for r in results] == ['ntsm', 'pid', 'ntsm']
+
+
+def test_batch_plant_equals_plant_step_from_any_state():
+    rng = random.Random(11)
+    scenario = load_scenario('subject1')
+    params = [replace(scenario.plant, coulomb=c, stiction=c * 1.5)
+              for c in (0.0, 0.5, 1.0, 2.0)] * 50
+    states = [(rng.choice([rng.uniform(-0.01, 2.1), 0.0, 2.0 * math.pi / 3.0 + 1e-3]),
+               rng.choice([0.0, rng.uniform(-0.01, 0.01), rng.uniform(-3.0, 3.0)]),
+               rng.uniform(-8.0, 8.0), rng.uniform(-5.0, 5.0)) for _ in params]
+    arrays = PlantArrays.of(params)
+    th, v, i, tau = (np.array(col) for col in zip(*states))
+    got_th, got_v = batch_plant.step(arrays, th, v, i, tau, 1e-3, 4)
+    for r, (p, (th0, v0, i0, tau0)) in enumerate(zip(params, states)):
+        assert Plant(p, 4).step(th0, v0, i0, tau0, 1e-3) == (got_th[r], got_v[r])
+
+
+def test_envelopes_equal_the_scalar_envelope():
+    start, end = np.array([1.0, 1.0, 2.0, 0.0]), np.array([3.0, 3.0, 2.5, 9.0])
+    ramp = np.array([0.5, 0.0, 0.25, 1.0])
+    for t in np.linspace(0.0, 4.0, 401):
+        got = raised_cosine_envelopes(float(t), start, end, ramp)
+        want = [raised_cosine_envelope(float(t), a, b, c) for a, b, c in zip(start, end, ramp)]
+        assert got.tolist() == want
+
+
+def test_human_arrays_equal_human_torque():
+    windows = (EffortWindow('assistive', 0.1, 0.6, 3.0, 0.1, 'tau_k'),
+               EffortWindow('resistive', 0.3, 0.8, 2.0, 0.2, 'tau_d'),
+               EffortWindow('resistive', 0.2, 0.5, 1.0, 0.0, 'tau_k'))
+    humans = [HumanTorque(windows=windows[:k], constant=0.5 * k, amplitude=float(k),
+                          frequency=2.0, noise_std=0.1 * k, noise_seed=k) for k in range(4)]
+    times = np.arange(1001) * 1e-3
+    arrays = HumanArrays(humans, times)
+    rng = random.Random(5)
+    for k in range(0, 1001, 7):
+        v = np.array([rng.uniform(-1.0, 1.0) for _ in humans])
+        got = arrays.torque(k, k * 1e-3, v)
+        for r, human in enumerate(humans):
+            tau_k, tau_d = human.torque(k * 1e-3, 0.0, float(v[r]))
+            assert got[r] == tau_k + tau_d
+
+
+def test_encoder_arrays_equal_encoder():
+    configs = [EncoderConfig(0, 0.0, 1), EncoderConfig(8192, 0.0, 2),
+               EncoderConfig(1024, 1e-3, 3), EncoderConfig(0, 1e-2, 4)]
+    encoders = [replace(load_scenario('dummy'), encoder=c).make_encoder() for c in configs]
+    arrays = EncoderArrays(configs, 50)
+    for k in range(50):
+        theta = np.linspace(0.1, 1.9, 4) + 1e-3 * k
+        got = arrays.measure(k, theta)
+        assert got.tolist() == [enc.measure(float(x)) for enc, x in zip(encoders, theta)]
+
+
+def test_batch_controller_equals_controller():
+    specs = [(law, gains, settings) for law in LAWS
+             for gains in ({}, {'kp': 80.0, 'ki': 40.0} if law != 'ntsm' else {'lambda': 3.0})
+             for settings in ({}, {'estimate_velocity': True, 'filter_cutoff_hz': 0.0})]
+    scalar = [Controller(law, gains, {'current_limit': 2.0, **settings})
+              for law, gains, settings in specs]
+    batch = BatchController([Controller(law, gains, {'current_limit': 2.0, **settings})
+                             for law, gains, settings in specs])
+    rng = random.Random(9)
+    for k in range(300):
+        position = np.array([0.8 + 0.3 * math.sin(0.01 * k + r) for r in range(len(specs))])
+        velocity = np.array([rng.uniform(-2.0, 2.0) for _ in specs])
+        ref = (0.8 + rng.uniform(-0.1, 0.1), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0))
+        u, u_raw, saturated = batch.step(position, velocity, *ref, 1e-3)
+        for r, controller in enumerate(scalar):
+            out = controller.step(float(position[r]), float(velocity[r]), *ref, 1e-3)
+            assert (out.u, out.u_raw, out.saturated) == (u[r], u_raw[r], saturated[r])
