@@ -20,8 +20,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags (bag recorder, player, scorer) and mcap (recovery of truncated bags) have
-       no rosdep key: they come from PyPI, see requirements.txt (pip install rosbags mcap). -->
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <!-- rosbags (bag recorder, player, scorer), mcap (recovery of truncated bags) and cma
+       (orthosis_tune's CMA-ES) have no rosdep key: they come from PyPI, see
+       requirements.txt (pip install rosbags mcap cma). -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>

@@ -21,3 +21,7 @@ class ScenarioError(OrthosisError, ValueError):
 
 class BagError(OrthosisError):
     """A bag is unreadable, corrupt, truncated or lacks what is asked of it."""
+
+
+class SpecError(OrthosisError, ValueError):
+    """A sweep or tuning spec is unreadable, or names something that does not exist."""

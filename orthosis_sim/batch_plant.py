@@ -36,9 +36,11 @@ class PlantArrays:
     """(8, runs): a1, -b1, a2, b2, a3, -b3, a0, damping; None when no run has a knee."""
     has_knee: np.ndarray
     all_knee: bool
-    smooth: np.ndarray
-    """True where ks == 0 and stiction == 0: the scalar plant then runs plain RK4."""
     torque_constant: np.ndarray
+    stop_free: tuple[float, float]
+    """An angle range inside every run's stops: no end-stop torque there."""
+    moving: np.ndarray
+    """False where ks == 0 and stiction == 0: the scalar plant then runs plain RK4."""
 
     @classmethod
     def of(cls, params: Sequence[PlantParams]) -> 'PlantArrays':
@@ -59,14 +61,16 @@ class PlantArrays:
                    k_stop=col(lambda p: p.end_stop_stiffness),
                    c_stop=col(lambda p: p.end_stop_damping), knee=knee, has_knee=has_knee,
                    all_knee=bool(has_knee.all()),
-                   smooth=(ks == 0.0) & (stiction == 0.0),
-                   torque_constant=col(lambda p: p.torque_constant))
+                   torque_constant=col(lambda p: p.torque_constant),
+                   stop_free=(float(np.max(col(lambda p: p.range_low))),
+                              float(np.min(col(lambda p: p.range_high)))),
+                   moving=~((ks == 0.0) & (stiction == 0.0)))
 
     def take(self, idx: np.ndarray) -> 'PlantArrays':
         """Return the arrays of the runs ``idx`` only."""
         return PlantArrays(**{name: (None if value is None else
                                      value[:, idx] if name == 'knee' else
-                                     value if name == 'all_knee' else value[idx])
+                                     value if name in ('all_knee', 'stop_free') else value[idx])
                               for name, value in vars(self).items()})
 
 
@@ -88,6 +92,8 @@ def torque(p: PlantArrays, th: np.ndarray, v, base: np.ndarray) -> np.ndarray:
             tau += knee
         else:
             tau = np.where(p.has_knee, tau + knee, tau)
+    if th.min() >= p.stop_free[0] and th.max() <= p.stop_free[1]:
+        return tau
     below, above = th < p.low, th > p.high
     if below.any():
         stop = p.k_stop * (p.low - th) - p.c_stop * v
@@ -119,24 +125,28 @@ def _direction(net: np.ndarray) -> np.ndarray:
 def substep(p: PlantArrays, th: np.ndarray, v: np.ndarray, tau_ext: np.ndarray,
             h: float) -> tuple[np.ndarray, np.ndarray]:
     """Advance every run one sub-step with Karnopp stick-slip friction."""
-    sign = _direction(v)
+    sign = np.copysign(1.0, v)
     zero = v == 0.0
-    stuck = np.zeros(th.shape, dtype=bool)
-    zi = np.flatnonzero(zero & ~p.smooth)
+    zi = np.flatnonzero(zero & p.moving)
+    stuck = None
     if len(zi):
         sub = p.take(zi)
         net = torque(sub, th[zi], 0.0, tau_ext[zi])
+        stuck = np.zeros(th.shape, dtype=bool)
         stuck[zi] = (-sub.stiction <= net) & (net <= sub.stiction)
         sign[zi] = _direction(net)
-    th1, v1 = rk4(p, th, v, tau_ext - p.ks * sign, h)
-    new_th = np.where(stuck, th, th1)
-    new_v = np.where(stuck, 0.0, v1)
-    back = ~(v1 * sign >= 0.0) & ~stuck & ~p.smooth
-    new_th = np.where(back & zero, th, new_th)
-    new_v = np.where(back & zero, 0.0, new_v)
+    new_th, new_v = rk4(p, th, v, tau_ext - p.ks * sign, h)
+    back = (new_v * sign < 0.0) & p.moving
+    if stuck is not None:
+        back &= ~stuck
+        new_th[stuck], new_v[stuck] = th[stuck], 0.0
+    if not back.any():
+        return new_th, new_v
+    bi = np.flatnonzero(back & zero)
+    new_th[bi], new_v[bi] = th[bi], 0.0
     ci = np.flatnonzero(back & ~zero)
     if len(ci):
-        new_th[ci], new_v[ci] = _split(p.take(ci), th[ci], v[ci], v1[ci], sign[ci],
+        new_th[ci], new_v[ci] = _split(p.take(ci), th[ci], v[ci], new_v[ci], sign[ci],
                                        tau_ext[ci], h)
     return new_th, new_v
 

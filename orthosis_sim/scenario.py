@@ -143,6 +143,11 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     return _Parser(path).scenario(data)
 
 
+def scenario_from_data(data: Any, path: str | os.PathLike[str]) -> Scenario:
+    """Validate already loaded scenario ``data`` (errors name ``path`` and the field)."""
+    return _Parser(Path(path)).scenario(data)
+
+
 _OPERATORS: dict[type, Callable[..., float]] = {
     ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
     ast.Div: operator.truediv, ast.Pow: operator.pow, ast.USub: operator.neg,

@@ -1,0 +1,66 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""``orthosis_sweep SPEC.yaml --out DIR``: many offline runs, locally or on a Dask cluster."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+from typing import Sequence
+
+from orthosis_ntsm.analysis.sweep import default_workers, run_sweep
+from orthosis_ntsm.analysis.sweep_report import read_results, write_report
+from orthosis_ntsm.analysis.sweep_spec import build_runs, load_spec
+from orthosis_ntsm.cli.common import print_json, run_tool
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser."""
+    parser = argparse.ArgumentParser(
+        prog='orthosis_sweep',
+        description='Run a sweep spec (scenarios x laws x grid x samples) offline; write '
+                    'DIR/results.csv and DIR/report.md. Run again to finish an interrupted '
+                    'sweep.')
+    parser.add_argument('spec', type=Path, help='sweep spec (YAML); see doc/sweeps.md')
+    parser.add_argument('--out', type=Path, required=True, help='output folder')
+    parser.add_argument('--workers', type=int, default=None,
+                        help=f'local worker processes (default: all cores, here '
+                             f'{default_workers()})')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run on this Dask cluster, e.g. tcp://10.0.0.5:8786')
+    parser.add_argument('--json', action='store_true', help='print one JSON summary')
+    return parser
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        parser.error(f'--workers {args.workers} must be >= 1')
+    spec = load_spec(args.spec)
+    runs = build_runs(spec)
+    try:
+        summary = run_sweep(runs, spec.axes, args.out, args.workers, args.scheduler)
+    except KeyboardInterrupt:
+        print(f'orthosis_sweep: interrupted; finished runs are in {args.out / "results.csv"}; '
+              'run the same command again to finish', file=sys.stderr)
+        return 130
+    rows = read_results(Path(summary['results']))
+    report = write_report(args.out, spec, rows)
+    result = {k: v for k, v in summary.items() if k != 'rows'} | {'report': str(report)}
+    if args.json:
+        print_json(result)
+    else:
+        print(f'{result["runs"]} runs ({result["ran"]} run now, {result["skipped"]} from an '
+              f'earlier attempt): {result["results"]}, {result["report"]}')
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point."""
+    return run_tool(_main, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
