@@ -50,6 +50,8 @@ CONSOLE_SCRIPTS = [
     'orthosis_play = orthosis_ntsm.nodes.player:main',
     'orthosis_replay = orthosis_ntsm.cli.replay:main',
     'orthosis_bag_recover = orthosis_ntsm.cli.recover:main',
+    'orthosis_sweep = orthosis_ntsm.cli.sweep:main',
+    'orthosis_tune = orthosis_ntsm.cli.tune:main',
 ]
 
 setup(
