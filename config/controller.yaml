@@ -63,7 +63,7 @@
     max_reference_velocity: 2.0
     # a reference closer than this to 0 or 2pi/3 is refused [rad]; [0, 0.5] rad
     reference_margin: 0.0
-    # enable once, on the first valid joint state (read at start only); true or false
+    # enable once, on the first valid joint state; true or false; read at start only
     autostart: false
     # rate of /diagnostics (steady clock, so it keeps going when sim time stops) [Hz]; [0.1, 100] Hz
     diagnostics_rate_hz: 5.0

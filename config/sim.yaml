@@ -1,16 +1,29 @@
-# Parameters of the orthosis_sim node (defaults; orthosis_ntsm/nodes/simulator.py SIM_PARAMS is the
-# source of truth, test/test_sim_node.py checks this file against it).
+# orthosis_sim parameters (orthosis_ntsm)
+# Generated from the ParamSpec tables: python -m orthosis_ntsm.cli.params config
+# (test/test_ros_params.py checks that this file matches them).
 /**:
   ros__parameters:
-    mode: lockstep          # lockstep (sim time, publishes /clock) | realtime (wall clock)
-    scenario: dummy         # name in config/scenarios/ or a path to a scenario file
-    time_origin: 1.0        # [s] lock-step sim time of the start (> 0)
-    duration: 0.0           # [s] stop stepping after this much scenario time; 0 = unbounded
-    autostart: false        # start at once instead of waiting for ~/start
-    command_timeout: 0.05   # [s] realtime: zero current when no command for this long
-    stall_timeout: 0.2      # [s] lockstep: republish joint_states and /clock after a stall
-    recorder_lead: 0.0      # [s] lockstep: hold commands while the recorder lags more; 0 = off
-    joint_name: knee
-    diagnostics_rate_hz: 2.0  # [Hz] /diagnostics (steady clock), plus one at start and end
-    tick_offset: 0.0        # [s] realtime: ticks (and stamps) at whole periods + this
-    tick_spin: 0.0          # [s] realtime: wake this early and busy-wait to each tick
+    # lockstep: one control period per command, publishes /clock; realtime: integrate on the wall clock, hold the last command; one of lockstep, realtime; read at start only
+    mode: 'lockstep'
+    # scenario name in config/scenarios/ or a path to a scenario YAML file; any; read at start only
+    scenario: 'dummy'
+    # lockstep: sim time of the start (> 0: a sim-time timer waits for time to move); realtime: not used, the start is the wall time of ~/start [s]; (0, 1e+06] s; read at start only
+    time_origin: 1.0
+    # stop stepping after this much scenario time; 0 = unbounded [s]; [0, 1e+07] s
+    duration: 0.0
+    # start at once instead of waiting for ~/start; true or false
+    autostart: false
+    # realtime: apply zero current when no command arrived for this long (wall clock); lockstep: unused, each step applies the command that triggered it [s]; (0, 10] s
+    command_timeout: 0.05
+    # lockstep: republish the last joint_states and /clock after this long without a command (wall clock) [s]; (0, 60] s
+    stall_timeout: 0.2
+    # lockstep: hold a command while the recorder (recorder_progress) is more than this much sim time behind, so a recorder short of CPU loses nothing; 0 = never wait [s]; [0, 60] s
+    recorder_lead: 0.0
+    # joint name written into joint_states; any; read at start only
+    joint_name: 'knee'
+    # rate of /diagnostics (steady clock); one also goes out at start and at the end [Hz]; [0.1, 100] Hz
+    diagnostics_rate_hz: 2.0
+    # wall clock only: the ticks fall at whole multiples of the period plus this (their phase against other nodes); < the period [s]; [0, 1] s; read at start only
+    tick_offset: 0.0
+    # wall clock only: the timer fires this early and the tick busy-waits to its time, taking inputs meanwhile (a steadier period for up to this much CPU time per tick); < the period [s]; [0, 0.01] s; read at start only
+    tick_spin: 0.0

@@ -25,10 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 import math
 
+from orthosis_ntsm.core.params import RANGE_OF_MOTION
 from orthosis_ntsm.errors import ParameterError
-
-RANGE_OF_MOTION: tuple[float, float] = (0.0, 2.0 * math.pi / 3.0)
-"""Knee range of motion [rad], paper section 2 (0 = full extension)."""
 
 GRAVITY: float = 9.81
 """Standard gravity [m/s^2]."""

@@ -25,9 +25,10 @@ from typing import Any, Callable
 import yaml
 
 from orthosis_ntsm.errors import OrthosisError, ScenarioError
+from orthosis_ntsm.core.params import RANGE_OF_MOTION
 from orthosis_ntsm.core.reference import SinusoidReference
 from orthosis_sim.human import EffortWindow, HumanTorque
-from orthosis_sim.plant import Plant, PlantParams, RANGE_OF_MOTION
+from orthosis_sim.plant import Plant, PlantParams
 from orthosis_sim.sensor import DEFAULT_COUNTS_PER_REV, Encoder
 from orthosis_sim.subjects import (get_subject, Orthosis, plant_params, riener_edrich_knee,
                                    SUBJECTS, with_overrides)

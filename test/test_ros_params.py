@@ -15,11 +15,12 @@ import yaml
 
 from orthosis_ntsm.cli import params as param_files
 from orthosis_ntsm.ros import params as ros_params
-from orthosis_ntsm.nodes.controller import ControllerNode
-from orthosis_ntsm.nodes.controller import SPECS as CONTROLLER_SPECS
-from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
+from orthosis_ntsm.core.node_params import NODE_TABLES
+from orthosis_ntsm.core.node_params import TRAJECTORY_SPECS
 from orthosis_ntsm.core.params import ParamSpec
-from orthosis_ntsm.nodes.trajectory import SPECS as TRAJECTORY_SPECS
+from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.nodes.controller import ControllerNode
 
 pytestmark = pytest.mark.ros
 
@@ -110,12 +111,17 @@ def test_controller_refuses_a_bad_start_up_value(context):
 def test_config_file_matches_the_tables(repo_root: Path, name: str):
     text = (repo_root / 'config' / name).read_text(encoding='utf-8')
     assert text == param_files.config_texts()[name], \
-        'regenerate with: python -m orthosis_ntsm.ros.params config'
-    specs = CONTROLLER_SPECS if name == 'controller.yaml' else TRAJECTORY_SPECS
+        'regenerate with: python -m orthosis_ntsm.cli.params config'
+    specs = NODE_TABLES[param_files.CONFIG_FILES[name]]
     loaded = yaml.safe_load(text)['/**']['ros__parameters']
-    assert loaded == {spec.name: spec.default for spec in specs}
+    assert loaded == {spec.name: yaml_default(spec) for spec in specs}
     for spec in specs:
-        assert type(loaded[spec.name]) is type(spec.default), spec.name
+        assert type(loaded[spec.name]) is type(yaml_default(spec)), spec.name
+
+
+def yaml_default(spec: ParamSpec):
+    """Return a spec's default as YAML loads it (a string array as a list)."""
+    return list(spec.default) if isinstance(spec.default, tuple) else spec.default
 
 
 def test_config_file_loads_as_a_params_file(repo_root: Path, ros_env: dict[str, str]):
@@ -135,6 +141,6 @@ def test_config_file_loads_as_a_params_file(repo_root: Path, ros_env: dict[str, 
 def test_parameters_page_matches_the_tables(repo_root: Path):
     text = (repo_root / 'msg_docs' / 'parameters.md').read_text(encoding='utf-8')
     assert text == param_files.parameters_markdown(), \
-        'regenerate with: python -m orthosis_ntsm.ros.params docs'
+        'regenerate with: python -m orthosis_ntsm.cli.params docs'
     for spec in CONTROLLER_SPECS + TRAJECTORY_SPECS:
         assert f'| `{spec.name}` | `{param_files.yaml_value(spec.default)}` |' in text

@@ -24,8 +24,8 @@ from orthosis_ntsm.errors import ParameterError  # noqa: E402
 from orthosis_ntsm.errors import ScenarioError  # noqa: E402
 from orthosis_ntsm.ros.diagnostics import values_of  # noqa: E402
 from orthosis_sim.scenario import load_scenario  # noqa: E402
+from orthosis_ntsm.core.node_params import SIM_PARAMS  # noqa: E402
 from orthosis_ntsm.nodes.simulator import OrthosisSim  # noqa: E402
-from orthosis_ntsm.nodes.simulator import SIM_PARAMS  # noqa: E402
 from orthosis_sim.world import SimCore  # noqa: E402
 
 pytestmark = pytest.mark.ros

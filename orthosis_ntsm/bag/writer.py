@@ -32,7 +32,7 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Sequence
 import functools
-from io import BytesIO, StringIO
+from io import BytesIO
 import os
 from pathlib import Path
 import time
@@ -48,12 +48,11 @@ from rosbags.rosbag2.storage_mcap import (McapWriter, PendingChunk, write_record
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores, TypesysError
 from rosbags.typesys.store import Typestore
-from ruamel.yaml import YAML
+import yaml
 
+from orthosis_ntsm.core.node_params import STORAGES
 from orthosis_ntsm.errors import BagError, ParameterError
 
-STORAGES = ('mcap', 'sqlite3')
-"""Storage identifiers, as in metadata.yaml."""
 
 CLOSED_KEY = 'orthosis_ntsm.closed'
 """custom_data key in metadata.yaml: 'true' once the writer closed the bag."""
@@ -212,11 +211,9 @@ class _Writer(Writer):
 
 def qos_yaml(profiles: Sequence[Qos]) -> str:
     """Return offered_qos_profiles as rosbag2 version 9 writes them (YAML text)."""
-    stream = StringIO()
-    yaml = YAML(typ='safe')
-    yaml.default_flow_style = False
-    yaml.dump(dump_qos_v9(list(profiles)), stream)
-    return stream.getvalue().strip() if profiles else ''
+    text = yaml.safe_dump(dump_qos_v9(list(profiles)), default_flow_style=False,
+                          sort_keys=False)
+    return text.strip() if profiles else ''
 
 
 class BagWriter:
@@ -385,12 +382,10 @@ class BagWriter:
             'custom_data': {**writer.custom_data, CLOSED_KEY: 'false'},
             'ros_distro': 'rosbags',
         }
-        yaml = YAML(typ='safe')
-        yaml.default_flow_style = False
-        stream = StringIO()
-        yaml.dump({'rosbag2_bagfile_information': info}, stream)
+        text = yaml.safe_dump({'rosbag2_bagfile_information': info},
+                              default_flow_style=False, sort_keys=False)
         tmp = writer.metapath.with_suffix('.yaml.tmp')
-        tmp.write_text(stream.getvalue(), 'utf8')
+        tmp.write_text(text, 'utf8')
         tmp.replace(writer.metapath)
         self._metadata_written = time.monotonic()
 

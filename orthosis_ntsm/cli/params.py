@@ -11,8 +11,14 @@ from __future__ import annotations
 
 from typing import Sequence
 
+from orthosis_ntsm.core.node_params import NODE_TABLES
 from orthosis_ntsm.core.params import ParamSpec
 from orthosis_ntsm.core.params import Value
+from orthosis_ntsm.core.topics import CONTROLLER_NODE
+from orthosis_ntsm.core.topics import PLAYER_NODE
+from orthosis_ntsm.core.topics import RECORDER_NODE
+from orthosis_ntsm.core.topics import SIM_NODE
+from orthosis_ntsm.core.topics import TRAJECTORY_NODE
 from orthosis_ntsm.ros.params import constraints_text
 
 
@@ -24,6 +30,8 @@ def yaml_value(value: Value) -> str:
         return repr(value)
     if isinstance(value, int):
         return str(value)
+    if isinstance(value, tuple):
+        return '[' + ', '.join(yaml_value(item) for item in value) + ']'
     return "'" + str(value).replace("'", "''") + "'"
 
 
@@ -49,79 +57,51 @@ def markdown_table(specs: Sequence[ParamSpec]) -> str:
     rows = ['| name | default | unit | range | meaning |', '|---|---|---|---|---|']
     for spec in specs:
         text = 'true or false' if isinstance(spec.default, bool) else spec.range_text()
+        if spec.read_only:
+            text += '; start only'
         meaning = spec.description.replace('|', '\\|')
         rows.append(f'| `{spec.name}` | `{yaml_value(spec.default)}` | {spec.unit or "-"} '
                     f'| {text} | {meaning} |')
     return '\n'.join(rows) + '\n'
 
 
-RECORDER_ROWS: tuple[tuple[str, str, str, str, str], ...] = (
-    ('output', "''", '-', 'a folder path', "bag folder; '' = rosbag2_<local time> here"),
-    ('storage', "'mcap'", '-', 'one of mcap, sqlite3', 'rosbag2 storage plugin'),
-    ('topics', 'the contract topics', '-', 'topic names',
-     'topics to record, resolved in the node\'s namespace (joint_states, reference, '
-     'current_command, controller_state, human_torque, /clock)'),
-    ('poll_period', '0.1', 's', '> 0', 'graph poll period for new publishers (steady clock)'),
-    ('flush_period', '0.5', 's', '> 0', 'flush to disk at least this often (steady clock)'),
-    ('fsync', 'false', '-', 'true or false', 'fsync after each flush'),
-)
-"""bag_recorder's parameters, read from orthosis_ntsm/nodes/recorder.py (it declares them
-itself); test/test_msg_docs.py checks the names and defaults against the live node."""
-
-
-def node_tables() -> dict[str, Sequence[ParamSpec]]:
-    """Return ``{executable: specs}`` of the nodes whose parameters come from ParamSpecs."""
-    from orthosis_ntsm.nodes import controller as controller_node
-    from orthosis_ntsm.nodes import trajectory as trajectory_node
-    tables: dict[str, Sequence[ParamSpec]] = {
-        controller_node.NODE_NAME: controller_node.SPECS,
-        trajectory_node.NODE_NAME: trajectory_node.SPECS,
-    }
-    try:
-        from orthosis_ntsm.nodes import simulator as sim_node
-    except ImportError:  # the simulator is optional for the controller's users
-        return tables
-    tables[sim_node.NODE_NAME] = sim_node.SIM_PARAMS
-    return tables
-
-
 def parameters_markdown() -> str:
     """Return msg_docs/parameters.md: every node's parameters with default, unit, range."""
     parts = [
         '# Parameters\n',
-        'Every node also has rclpy\'s `use_sim_time` (bool, default `false`; the experiment '
-        'runner sets it `true` on every node but the simulator in lock-step mode).',
+        'Every node also has rclpy\'s `use_sim_time` (bool, default `false`, read at start '
+        'only; the experiment runner sets it `true` on every node but the simulator in '
+        'lock-step mode).',
         'Ranges: `[a, b]` closed, `(a, b)` open; a value outside is refused with the reason '
         'and the old value stays. The ROS descriptor carries the same range '
-        '(`ros2 param describe`), the description and the unit.',
+        '(`ros2 param describe`), the description and the unit. A parameter marked '
+        '"start only" is read once when the node starts; setting it later is refused with '
+        'the reason.',
         '',
-        'Generated from the ParamSpec tables by `python -m orthosis_ntsm.cli.params docs`; '
-        'test/test_ros_params.py checks this page against them.\n',
+        'Generated from the tables of orthosis_ntsm/core/node_params.py by '
+        '`python -m orthosis_ntsm.cli.params docs`; test/test_ros_params.py checks this page '
+        'against them.\n',
     ]
-    for node, specs in node_tables().items():
+    for node, specs in NODE_TABLES.items():
         parts.append(f'## {node}\n')
         parts.append(markdown_table(specs))
-    parts.append('## bag_recorder\n')
-    rows = ['| name | default | unit | range | meaning |', '|---|---|---|---|---|']
-    for name, default, unit, allowed, meaning in RECORDER_ROWS:
-        rows.append(f'| `{name}` | `{default}` | {unit} | {allowed} | {meaning} |')
-    parts.append('\n'.join(rows) + '\n')
     return '\n'.join(parts)
 
 
 CONFIG_FILES = {
-    'controller.yaml': ('ntsm_controller', 'ntsm_controller parameters (orthosis_ntsm)'),
-    'trajectory.yaml': ('trajectory_publisher',
-                        'trajectory_publisher parameters (orthosis_ntsm)'),
+    'controller.yaml': CONTROLLER_NODE,
+    'trajectory.yaml': TRAJECTORY_NODE,
+    'sim.yaml': SIM_NODE,
+    'recorder.yaml': RECORDER_NODE,
+    'player.yaml': PLAYER_NODE,
 }
-"""config/ file name -> (node, title) of the parameter files generated here."""
+"""config/ file name -> the node whose defaults it holds."""
 
 
 def config_texts() -> dict[str, str]:
     """Return ``{file name: text}`` of the generated config/ parameter files."""
-    tables = node_tables()
-    return {name: yaml_text(tables[node], title)
-            for name, (node, title) in CONFIG_FILES.items()}
+    return {name: yaml_text(NODE_TABLES[node], f'{node} parameters (orthosis_ntsm)')
+            for name, node in CONFIG_FILES.items()}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,7 +19,8 @@ from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import parse_qos
 
 from orthosis_ntsm.bag.reader import _scan, BagInfo, bag_info, SUFFIXES
-from orthosis_ntsm.bag.writer import BagWriter, STORAGES
+from orthosis_ntsm.bag.writer import BagWriter
+from orthosis_ntsm.core.node_params import STORAGES
 from orthosis_ntsm.errors import BagError, OrthosisError
 
 PROG = 'orthosis_bag_recover'

@@ -13,17 +13,23 @@ from dataclasses import dataclass
 import math
 from typing import Iterable, Mapping
 
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
 from orthosis_ntsm.errors import ParameterError
 
 RANGE_OF_MOTION = (0.0, 2.0 * math.pi / 3.0)
 """Knee range of motion [rad]: 0 is full extension, 2*pi/3 full flexion (paper section 2)."""
 
-Value = float | int | str | bool
+Value = float | int | str | bool | tuple[str, ...]
 
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: default, unit, allowed range and a one-line meaning."""
+    """
+    One parameter: default, unit, allowed range and a one-line meaning.
+
+    The default's type is the parameter's type (a tuple of strings is a string array).
+    ``read_only``: read once at start; a node refuses a later change with the reason.
+    """
 
     name: str
     default: Value
@@ -34,11 +40,14 @@ class ParamSpec:
     low_open: bool = False
     high_open: bool = False
     choices: tuple[str, ...] = ()
+    read_only: bool = False
 
     def range_text(self) -> str:
         """Return the allowed range as text, e.g. ``(1, 2)`` or ``one of ntsm, pid``."""
         if self.choices:
             return 'one of ' + ', '.join(self.choices)
+        if isinstance(self.default, tuple):
+            return 'list of names'
         if self.low is None and self.high is None:
             return 'any'
         low = '-inf' if self.low is None else f'{self.low:g}'
@@ -52,6 +61,11 @@ class ParamSpec:
             if not isinstance(value, bool):
                 raise self._error(value, 'must be true or false')
             return value
+        if kind is tuple:
+            if not isinstance(value, (list, tuple)) or \
+                    not all(isinstance(item, str) for item in value):
+                raise self._error(value, 'must be a list of strings')
+            return tuple(value)
         if kind is str:
             if not isinstance(value, str):
                 raise self._error(value, 'must be a string')
@@ -106,13 +120,17 @@ PID_PARAMS: tuple[ParamSpec, ...] = (
 )
 """The baseline gains; defaults are the paper's tuned PID (section 4)."""
 
-LAWS: tuple[str, ...] = ('ntsm', 'pid', 'pi', 'pd', 'p')
+PID_MODES: tuple[str, ...] = ('pid', 'pi', 'pd', 'p')
+"""The baselines of eq. (50), each a PID with terms dropped."""
+
+LAWS: tuple[str, ...] = ('ntsm',) + PID_MODES
+"""Every control law, the paper's first."""
 
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('law', 'ntsm', '', 'control law', choices=LAWS),
     ParamSpec('rate_hz', 1000.0, 'Hz', 'control rate (paper: 1 kHz sampling)',
               low=1.0, high=10000.0),
-    ParamSpec('joint_name', 'knee', '', 'joint selected by name from joint_states'),
+    ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint selected by name from joint_states'),
     ParamSpec('current_limit', 8.0, 'A', 'output current limit applied after the law',
               low=0.0, high=100.0, low_open=True),
     ParamSpec('filter_cutoff_hz', 100.0, 'Hz',

@@ -9,9 +9,8 @@ from typing import Mapping
 from orthosis_ntsm.errors import ParameterError
 from orthosis_ntsm.core.law import INVALID, inputs_valid, LawOutput
 from orthosis_ntsm.core.limits import CurrentLimit
+from orthosis_ntsm.core.params import PID_MODES
 from orthosis_ntsm.core.params import PID_PARAMS, validated
-
-MODES = ('pid', 'pi', 'pd', 'p')
 
 
 class PidLaw:
@@ -26,9 +25,9 @@ class PidLaw:
 
     def __init__(self, gains: Mapping[str, float] | None = None, mode: str = 'pid',
                  current_limit: float = 8.0) -> None:
-        if mode not in MODES:
+        if mode not in PID_MODES:
             raise ParameterError(f'parameter {"law"!r} = {mode!r} must be one of '
-                                 + ', '.join(MODES))
+                                 + ', '.join(PID_MODES))
         self.mode = mode
         self.limit = CurrentLimit(current_limit)
         self._gains: dict[str, float] = {}

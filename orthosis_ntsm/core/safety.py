@@ -27,6 +27,7 @@ from orthosis_ntsm.core.safety_checks import (check_position_step, check_referen
                                               validate_joint_state)
 from orthosis_ntsm.core.safety_params import check_safety_params, SAFETY_PARAMS
 from orthosis_ntsm.core.safety_stats import TickStats
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
 
 __all__ = ['check_safety_params', 'Diagnostics', 'JointSample', 'Reason', 'Rejection',
            'SAFETY_PARAMS', 'SafetyEvent', 'SafetyState', 'SafetySupervisor', 'TickStats',
@@ -90,7 +91,7 @@ class SafetySupervisor:
     the clock, so pass a steady clock as ``now`` to make the watchdog fire.
     """
 
-    def __init__(self, params: Mapping[str, Value] | None = None, *, joint: str = 'knee',
+    def __init__(self, params: Mapping[str, Value] | None = None, *, joint: str = DEFAULT_JOINT,
                  rom: tuple[float, float] = RANGE_OF_MOTION, current_limit: float = 8.0,
                  period: float = 1e-3, stats_window: int = 2000) -> None:
         """Start DISABLED (ENABLED on the first valid joint state if ``autostart``)."""

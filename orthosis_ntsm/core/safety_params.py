@@ -38,8 +38,8 @@ SAFETY_PARAMS: tuple[ParamSpec, ...] = (
               low=0.0, high=50.0, low_open=True),
     ParamSpec('reference_margin', 0.0, 'rad',
               'a reference closer than this to 0 or 2pi/3 is refused', low=0.0, high=0.5),
-    ParamSpec('autostart', False, '',
-              'enable once, on the first valid joint state (read at start only)'),
+    ParamSpec('autostart', False, '', 'enable once, on the first valid joint state',
+              read_only=True),
 )
 """Safety parameters; the controller node declares them next to CONTROLLER_PARAMS."""
 

@@ -1,6 +1,6 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""The topic contract of design.md section 4: relative names and ROS 2 types."""
+"""The graph's names, once: topics with their ROS 2 types, nodes, the joint."""
 
 JOINT_STATES = 'joint_states'
 REFERENCE = 'reference'
@@ -10,6 +10,8 @@ HUMAN_TORQUE = 'human_torque'
 CLOCK = '/clock'
 RECORDER_PROGRESS = 'recorder_progress'
 """rosgraph_msgs/msg/Clock: the recorder's newest log time written (lock-step pacing)."""
+ESTOP = 'estop'
+"""std_msgs/msg/Bool: true latches the controller's e-stop."""
 
 CONTRACT: dict[str, str] = {
     JOINT_STATES: 'sensor_msgs/msg/JointState',
@@ -21,4 +23,15 @@ CONTRACT: dict[str, str] = {
 }
 """Topic name -> message type, for every topic the package publishes or records."""
 
+CONTROLLER_NODE = 'ntsm_controller'
+TRAJECTORY_NODE = 'trajectory_publisher'
+SIM_NODE = 'orthosis_sim'
+RECORDER_NODE = 'bag_recorder'
+PLAYER_NODE = 'orthosis_play'
+"""Node names; each is also the node's executable (setup.py console scripts)."""
+
+GRAPH_NODES = (SIM_NODE, CONTROLLER_NODE, TRAJECTORY_NODE, RECORDER_NODE)
+"""The nodes of an experiment, in start order."""
+
 DEFAULT_JOINT = 'knee'
+"""The joint's name in joint_states and reference."""

@@ -51,14 +51,13 @@ from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.qos import DATA_QOS
 from orthosis_ntsm.ros.ticker import check_tick_timing
 from orthosis_ntsm.ros.ticker import ClockTicker
-from orthosis_ntsm.ros.ticker import TICK_PARAMS
 from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.core.controllers import gain_names
 from orthosis_ntsm.errors import ParameterError
 from orthosis_ntsm.core.law import LawOutput
+from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
 from orthosis_ntsm.core.params import CONTROLLER_PARAMS
 from orthosis_ntsm.core.params import NTSM_PARAMS
-from orthosis_ntsm.core.params import ParamSpec
 from orthosis_ntsm.core.params import PID_PARAMS
 from orthosis_ntsm.core.params import Value
 from orthosis_ntsm.core.safety import check_safety_params
@@ -71,47 +70,21 @@ from orthosis_ntsm.core.safety import STATE_STALLED
 from orthosis_ntsm.core.safety import TickStats
 from orthosis_ntsm.core.stamped import Setpoint
 from orthosis_ntsm.core.stamped import StampBuffer
+from orthosis_ntsm.core.topics import CONTROLLER_NODE
 from orthosis_ntsm.core.topics import CONTROLLER_STATE
 from orthosis_ntsm.core.topics import CURRENT_COMMAND
+from orthosis_ntsm.core.topics import ESTOP
 from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import REFERENCE
 
-NODE_NAME = 'ntsm_controller'
-ESTOP = 'estop'
 ENABLE_SERVICE = '~/enable'
-
-NODE_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('diagnostics_rate_hz', 5.0, 'Hz',
-              'rate of /diagnostics (steady clock, so it keeps going when sim time stops)',
-              low=0.1, high=100.0),
-    ParamSpec('stall_timeout', 0.03, 's',
-              'FAULT and 0 A on the steady clock when neither a valid joint state nor a tick '
-              'came for this long (wall time; a dead simulator stops sim time)',
-              low=0.0, high=10.0, low_open=True),
-) + TICK_PARAMS
-"""
-Settings of the node itself, beside the core's tables.
-
-``stall_timeout`` defaults to 30 ms: in lock-step the simulator answers each command
-within about 1 ms, so 30 ms is 30 round trips of slack for a slow or loaded machine, and
-with the 5 ms check period the output is at 0 A within about 35 ms of the last message,
-inside the 50 ms of issue 5. A tick pending for its reference is not a stall (the
-simulator answered), and a pause of the controller process itself (its check timer
-late by more than half the timeout) is not taken for one; the stall must be seen by two
-checks in a row, so a joint state already waiting in the executor is taken first."""
 
 STALL_CHECK_PERIOD = 0.005
 """Period of the steady-clock stall check [s] (200 Hz, whatever the control rate)."""
 
-SPECS: tuple[ParamSpec, ...] = (
-    CONTROLLER_PARAMS + NTSM_PARAMS + PID_PARAMS + SAFETY_PARAMS + NODE_PARAMS)
-"""Every parameter the node declares, in declaration order."""
-
 GAINS = tuple(spec.name for spec in NTSM_PARAMS + PID_PARAMS)
 SETTINGS = tuple(spec.name for spec in CONTROLLER_PARAMS)
 SAFETY = tuple(spec.name for spec in SAFETY_PARAMS)
-START_ONLY = ('autostart',)
-"""Parameters read at start only; a later change is refused with the reason."""
 
 STATE_FIELDS: tuple[str, ...] = (
     'e', 'e_dot', 's', 'p', 'u_raw', 'u', 'saturated', 'state', 'theta', 'theta_dot',
@@ -175,10 +148,10 @@ def state_layout() -> MultiArrayLayout:
 class ControllerNode(Node):
     """Run the control law at ``rate_hz`` and publish the safe current command."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs) -> None:
+    def __init__(self, node_name: str = CONTROLLER_NODE, **kwargs) -> None:
         """Declare and check the parameters, build the core objects, wire the topics."""
         super().__init__(node_name, **kwargs)
-        values = ros_params.declare(self, SPECS)
+        values = ros_params.declare(self, CONTROLLER_SPECS)
         self._check(values, startup=True)
         self._values = values
         self._lockstep = bool(self.get_parameter('use_sim_time').value)
@@ -188,8 +161,8 @@ class ControllerNode(Node):
             current_limit=float(values['current_limit']),
             period=1.0 / float(values['rate_hz']))
         self._changed: set[str] = set()
-        self._gate = ros_params.ParameterGate(self, SPECS, self._check, self._changed.update)
-        self.add_post_set_parameters_callback(self._on_use_sim_time)
+        self._gate = ros_params.ParameterGate(self, CONTROLLER_SPECS, self._check,
+                                              self._changed.update)
 
         self._states = StampBuffer()
         self._references = StampBuffer()
@@ -279,9 +252,6 @@ class ControllerNode(Node):
             raise ParameterError("parameter 'joint_name' must not be empty")
         if startup:
             return
-        for name in START_ONLY:
-            if values[name] != self._values[name]:
-                raise ParameterError(f'parameter {name!r} is read at start only')
         if values['joint_name'] != self._values['joint_name'] \
                 and self._supervisor.state is SafetyState.ENABLED:
             raise ParameterError("parameter 'joint_name' can change only while the output "
@@ -291,7 +261,7 @@ class ControllerNode(Node):
         """Take the parameter changes since the last tick into account."""
         changed = set(self._changed)
         self._changed.clear()
-        values = ros_params.read(self, SPECS)
+        values = ros_params.read(self, CONTROLLER_SPECS)
         previous, self._values = self._values, values
         rebuild = {'law', 'rate_hz', 'current_limit', 'filter_cutoff_hz',
                    'velocity_cutoff_hz'}
@@ -301,8 +271,7 @@ class ControllerNode(Node):
             if changed & set(GAINS):
                 self._controller.law.set_gains(gains_of(values))
             self._controller.estimate_velocity = bool(values['estimate_velocity'])
-        safety = {name: values[name] for name in changed & set(SAFETY)
-                  if name not in START_ONLY}
+        safety = {name: values[name] for name in changed & set(SAFETY)}
         if safety:
             self._supervisor.set_params(safety)
         self._supervisor.current_limit = float(values['current_limit'])
@@ -325,12 +294,6 @@ class ControllerNode(Node):
                 replaces=self._diagnostics_timer)
         self.get_logger().info('parameters applied: ' + ', '.join(
             f'{name}={values[name]!r}' for name in sorted(changed)))
-
-    def _on_use_sim_time(self, parameters: list) -> None:
-        for parameter in parameters:
-            if parameter.name == 'use_sim_time':
-                self._lockstep = bool(parameter.value)
-                self._pending_ns = None
 
     # -- inputs ------------------------------------------------------------------------
 
@@ -639,17 +602,17 @@ class ControllerNode(Node):
 
 
 parse_args = ros_node_main.node_options(
-    NODE_NAME,
+    CONTROLLER_NODE,
     'NTSM (or P/PI/PD/PID) current controller of the knee orthosis: '
     'subscribes joint_states, reference and estop, publishes '
     'current_command, controller_state and /diagnostics; service ~/enable.',
-    SPECS)
+    CONTROLLER_SPECS)
 """Parse this node's own options (``argv`` without ROS arguments)."""
 
 
 def main(args: Sequence[str] | None = None) -> None:
     """Run the node until Ctrl-C, SIGTERM or an external shutdown."""
-    ros_node_main.run(NODE_NAME, lambda _options: ControllerNode(), parse_args, args)
+    ros_node_main.run(CONTROLLER_NODE, lambda _options: ControllerNode(), parse_args, args)
 
 
 if __name__ == '__main__':

@@ -12,7 +12,8 @@ message's header stamp when it has one, else to its log time. So nodes with
 joint state for a tick stamped with the tick's time, as with the simulator (ros2 bag play
 uses the log time instead). Change a controller's gains meanwhile with
 ``ros2 param set``. ``--wait-for TOPIC`` holds playback until those topics have a
-subscriber, so nothing is published into the void.
+subscriber, so nothing is published into the void. Each option is also a ROS parameter of
+the node (:data:`orthosis_ntsm.core.node_params.PLAYER_PARAMS`).
 """
 
 from __future__ import annotations
@@ -32,9 +33,10 @@ import yaml
 from orthosis_ntsm.bag.reader import bag_info, iter_raw
 from orthosis_ntsm.errors import BagError, OrthosisError
 from orthosis_ntsm.ros.env import node_profile
+from orthosis_ntsm.core.node_params import PLAYER_PARAMS
 from orthosis_ntsm.core.topics import CLOCK
+from orthosis_ntsm.core.topics import PLAYER_NODE
 
-NODE_NAME = 'orthosis_play'
 Message = tuple[str, str, int, bytes]
 CLOCK_STEP_NS = 1
 """With --clock, /clock goes out before a message whose time is later than the last."""
@@ -51,24 +53,35 @@ _DURABILITY = {'transient_local': 'TRANSIENT_LOCAL', 'volatile': 'VOLATILE',
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser (ROS arguments are passed on to rclpy)."""
     parser = argparse.ArgumentParser(
-        prog='orthosis_play',
+        prog=PLAYER_NODE,
         description='Republish a rosbag2 bag (MCAP or sqlite3) with its recorded timing '
                     'and QoS, as ros2 bag play does; --clock publishes /clock for nodes '
-                    'with use_sim_time.')
+                    'with use_sim_time.',
+        epilog='Each option is also a ROS parameter (--ros-args -p name:=value or '
+               '--params-file FILE); an option given here wins.')
     parser.add_argument('bag', metavar='BAG', help='bag folder or bare .mcap/.db3 file')
-    parser.add_argument('--rate', type=float, default=1.0,
-                        help='playback speed factor (default 1.0)')
-    parser.add_argument('--clock', action='store_true',
+    parser.add_argument('--rate', type=float, help='playback speed factor (default 1.0)')
+    parser.add_argument('--clock', action='store_true', default=None,
                         help='publish /clock: header stamps of stamped messages, else log time')
     parser.add_argument('--topics', nargs='+', metavar='T',
                         help='play only these topics (default: all)')
-    parser.add_argument('--loop', action='store_true', help='start again at the end')
-    parser.add_argument('--start', type=float, default=0.0, metavar='S',
+    parser.add_argument('--loop', action='store_true', default=None,
+                        help='start again at the end')
+    parser.add_argument('--start', type=float, metavar='S',
                         help='skip the first S seconds of the bag')
-    parser.add_argument('--wait-for', nargs='+', default=[], metavar='TOPIC',
+    parser.add_argument('--wait-for', nargs='+', metavar='TOPIC',
                         help='wait until each of these played topics (or /clock with --clock) '
                              'has a subscriber')
     return parser
+
+
+def overrides(args: argparse.Namespace) -> list:
+    """Return the rclpy parameter overrides of the options given on the command line."""
+    from rclpy.parameter import Parameter
+
+    given = {spec.name: getattr(args, spec.name) for spec in PLAYER_PARAMS}
+    return [Parameter(name, value=list(value) if isinstance(value, list) else value)
+            for name, value in given.items() if value is not None]
 
 
 def load_messages(bag: str, topics: Iterable[str] | None = None, start: float = 0.0,
@@ -156,55 +169,60 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    if not args.rate > 0.0:
-        raise OrthosisError(f'--rate must be > 0, got {args.rate:g}')
-    messages = load_messages(args.bag, args.topics, args.start, args.clock)
-    info = bag_info(args.bag)
-    topics = {topic: msgtype for topic, msgtype, _, _ in messages}
-    missing = [t for t in args.wait_for if not (args.clock and t == CLOCK) and not any(
-        x == t or x.lstrip('/') == t.lstrip('/') for x in topics)]
-    if missing:
-        raise OrthosisError(f'--wait-for {missing[0]}: not a played topic of {args.bag}')
-
-    def profile(topic: str) -> QoSProfile:
-        offered = offered_qos(info.qos.get(topic, ''))
-        if offered is None:
-            return QoSProfile(depth=10)
-        return QoSProfile(history=getattr(HistoryPolicy, offered['history']),
-                          depth=offered['depth'],
-                          reliability=getattr(ReliabilityPolicy, offered['reliability']),
-                          durability=getattr(DurabilityPolicy, offered['durability']))
+    from orthosis_ntsm.ros import params as ros_params
 
     profile_warning = node_profile(os.environ)
     rclpy.init(args=ros_args)
-    node = Node(NODE_NAME)
-    if profile_warning is not None:
-        node.get_logger().warning(profile_warning)
+    node = None
     try:
+        node = Node(PLAYER_NODE, parameter_overrides=overrides(args))
+        values = ros_params.declare(node, PLAYER_PARAMS)
+        ros_params.ParameterGate(node, PLAYER_PARAMS)
+        rate, clock, wait_for = float(values['rate']), bool(values['clock']), values['wait_for']
+        messages = load_messages(args.bag, values['topics'] or None, float(values['start']),
+                                 clock)
+        info = bag_info(args.bag)
+        topics = {topic: msgtype for topic, msgtype, _, _ in messages}
+        missing = [t for t in wait_for if not (clock and t == CLOCK) and not any(
+            x == t or x.lstrip('/') == t.lstrip('/') for x in topics)]
+        if missing:
+            raise OrthosisError(f'--wait-for {missing[0]}: not a played topic of {args.bag}')
+
+        def profile(topic: str) -> QoSProfile:
+            offered = offered_qos(info.qos.get(topic, ''))
+            if offered is None:
+                return QoSProfile(depth=10)
+            return QoSProfile(history=getattr(HistoryPolicy, offered['history']),
+                              depth=offered['depth'],
+                              reliability=getattr(ReliabilityPolicy, offered['reliability']),
+                              durability=getattr(DurabilityPolicy, offered['durability']))
+
+        if profile_warning is not None:
+            node.get_logger().warning(profile_warning)
         publishers = {topic: node.create_publisher(message_class(msgtype), topic,
                                                    profile(topic))
                       for topic, msgtype in topics.items()}
-        clock_pub = node.create_publisher(Clock, CLOCK, QoSProfile(depth=10)) \
-            if args.clock else None
+        clock_pub = node.create_publisher(Clock, CLOCK, QoSProfile(depth=10)) if clock else None
         stop = threading.Event()
-        for topic in args.wait_for:
-            pub = clock_pub if args.clock and topic == CLOCK else next(
+        for topic in wait_for:
+            pub = clock_pub if clock and topic == CLOCK else next(
                 p for t, p in publishers.items()
                 if t == topic or t.lstrip('/') == topic.lstrip('/'))
             while rclpy.ok() and pub.get_subscription_count() == 0:
                 stop.wait(0.01)
         node.get_logger().info(f'playing {len(messages)} messages of {len(topics)} topics '
-                               f'from {args.bag} at rate {args.rate:g}')
+                               f'from {args.bag} at rate {rate:g}')
         while rclpy.ok():
-            _play_once(messages, publishers, clock_pub, args.rate, Clock)
-            if not args.loop:
+            _play_once(messages, publishers, clock_pub, rate, Clock)
+            if not values['loop']:
                 break
         for pub in publishers.values():
             pub.wait_for_all_acked(Duration(seconds=1.0))
     except KeyboardInterrupt:
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
 
@@ -246,9 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv, ros_args = argv[:index], argv[index:]
     args = build_parser().parse_args(argv)
     try:
-        return _run(args, ['orthosis_play'] + ros_args)
+        return _run(args, [PLAYER_NODE] + ros_args)
     except OrthosisError as exc:
-        print(f'orthosis_play: error: {exc}', file=sys.stderr)
+        print(f'{PLAYER_NODE}: error: {exc}', file=sys.stderr)
         return 2
 
 

@@ -46,15 +46,17 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from orthosis_ntsm.ros import node_main as ros_node_main
 from orthosis_ntsm.ros.node_main import BatchingExecutor
-from orthosis_ntsm.bag.writer import BagWriter, STORAGES
-from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.bag.writer import BagWriter
+from orthosis_ntsm.core.node_params import RECORDER_PARAMS
+from orthosis_ntsm.core.node_params import STORAGES
+from orthosis_ntsm.ros import params as ros_params
 from orthosis_ntsm.ros.drain import create_draining_subscription
 from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.qos import PROGRESS_QOS
 from orthosis_ntsm.core.topics import CONTRACT
+from orthosis_ntsm.core.topics import RECORDER_NODE
 from orthosis_ntsm.core.topics import RECORDER_PROGRESS
 
-NODE_NAME = 'bag_recorder'
 DEFAULT_DEPTH = 1000
 """Subscription queue depth: 1 s of a 1 kHz topic."""
 BATCH_PERIOD = 0.01
@@ -110,28 +112,18 @@ def default_output() -> str:
 class BagRecorder(Node):
     """Record the contract's topics (or a given list) into a rosbag2 bag."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs: Any) -> None:
+    def __init__(self, node_name: str = RECORDER_NODE, **kwargs: Any) -> None:
         """Declare the parameters, open the bag and start watching the graph."""
         super().__init__(node_name, **kwargs)
-        self.declare_parameter('output', '')
-        self.declare_parameter('storage', 'mcap')
-        self.declare_parameter('topics', list(CONTRACT))
-        self.declare_parameter('poll_period', 0.1)
-        self.declare_parameter('flush_period', 0.5)
-        self.declare_parameter('fsync', False)
-        output = self.get_parameter('output').value or default_output()
-        storage = self.get_parameter('storage').value
-        if storage not in STORAGES:
-            raise ParameterError(f'storage must be one of {STORAGES}, got {storage!r}')
-        poll = float(self.get_parameter('poll_period').value)
-        flush = float(self.get_parameter('flush_period').value)
-        for name, value in (('poll_period', poll), ('flush_period', flush)):
-            if not value > 0.0:
-                raise ParameterError(f'{name} must be > 0 s, got {value}')
-        self._wanted = [self.resolve_topic_name(name)
-                        for name in self.get_parameter('topics').value]
+        values = ros_params.declare(self, RECORDER_PARAMS)
+        self._gate = ros_params.ParameterGate(self, RECORDER_PARAMS)
+        output = str(values['output']) or default_output()
+        storage = str(values['storage'])
+        poll = float(values['poll_period'])
+        flush = float(values['flush_period'])
+        self._wanted = [self.resolve_topic_name(name) for name in values['topics']]
         self._writer = BagWriter(output, storage, flush_period=flush,
-                                 fsync=bool(self.get_parameter('fsync').value))
+                                 fsync=bool(values['fsync']))
         self._writer.open()
         self._readers: dict[str, tuple[Any, Callable[[bytes], None]]] = {}
         """Resolved topic -> (its serialized subscription, the function writing a message)."""
@@ -211,16 +203,17 @@ class BagRecorder(Node):
 def build_parser() -> argparse.ArgumentParser:
     """Return the parser of the node's own options."""
     parser = argparse.ArgumentParser(
-        prog=NODE_NAME,
+        prog=RECORDER_NODE,
         description='Record the orthosis topic contract (or the topics given) into a '
                     'crash-safe rosbag2 bag (MCAP or sqlite3), with serialized '
                     'subscriptions and the publishers\' offered QoS in the metadata. '
                     'SIGINT/SIGTERM close the bag completely.',
-        epilog='ROS parameters (--ros-args -p name:=value): output, storage, topics '
-               '(string array, default: the contract), poll_period [s] 0.1, '
-               'flush_period [s] 0.5, fsync false. Options below override them.')
+        epilog='ROS parameters (--ros-args -p name:=value or --params-file FILE): '
+               + ', '.join(f'{s.name} [{s.unit or "-"}] default {s.default!r}'
+                           for s in RECORDER_PARAMS) + '. Options below override them.')
     parser.add_argument('-o', '--output', help='bag folder to create (default: rosbag2_<time>)')
-    parser.add_argument('-s', '--storage', choices=STORAGES, help='storage (default mcap)')
+    parser.add_argument('-s', '--storage', choices=STORAGES,
+                        help=f'storage (default {STORAGES[0]})')
     parser.add_argument('topics', nargs='*', help='topics to record (default: the contract)')
     return parser
 
@@ -240,9 +233,9 @@ def overrides(opts: argparse.Namespace) -> list[Parameter]:
 def main(args: Sequence[str] | None = None) -> None:
     """Record until SIGINT or SIGTERM, then close the bag."""
     def close(node: 'BagRecorder') -> None:
-        print(f'{NODE_NAME}: {node.close()}', file=sys.stderr)
+        print(f'{RECORDER_NODE}: {node.close()}', file=sys.stderr)
 
-    ros_node_main.run(NODE_NAME, lambda opts: BagRecorder(parameter_overrides=overrides(opts)),
+    ros_node_main.run(RECORDER_NODE, lambda opts: BagRecorder(parameter_overrides=overrides(opts)),
                       build_parser().parse_args, args, close,
                       lambda node: BatchingExecutor(context=node.context, pace=BATCH_PERIOD))
 

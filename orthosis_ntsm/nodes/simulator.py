@@ -33,11 +33,9 @@ import time
 from typing import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -55,60 +53,16 @@ from orthosis_ntsm.ros.drain import create_draining_subscription
 from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.ticker import check_tick_timing
 from orthosis_ntsm.ros.ticker import ClockTicker
-from orthosis_ntsm.ros.ticker import TICK_PARAMS
 from orthosis_ntsm.ros.qos import DATA_QOS
 from orthosis_ntsm.ros.qos import PROGRESS_QOS
-from orthosis_ntsm.core.params import ParamSpec
+from orthosis_ntsm.core.node_params import SIM_PARAMS
 from orthosis_ntsm.core.topics import CLOCK
 from orthosis_ntsm.core.topics import CURRENT_COMMAND
-from orthosis_ntsm.core.topics import DEFAULT_JOINT
 from orthosis_ntsm.core.topics import HUMAN_TORQUE
 from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import RECORDER_PROGRESS
+from orthosis_ntsm.core.topics import SIM_NODE
 from orthosis_sim.world import SimCore
-
-NODE_NAME = 'orthosis_sim'
-MODES = ('lockstep', 'realtime')
-
-SIM_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('mode', 'lockstep', '',
-              'lockstep: one control period per command, publishes /clock; '
-              'realtime: integrate on the wall clock, hold the last command', choices=MODES),
-    ParamSpec('scenario', 'dummy', '',
-              'scenario name in config/scenarios/ or a path to a scenario YAML file'),
-    ParamSpec('time_origin', 1.0, 's',
-              'lockstep: sim time of the start (> 0: a sim-time timer waits for time to '
-              'move); realtime: not used, the start is the wall time of ~/start',
-              low=0.0, high=1e6, low_open=True),
-    ParamSpec('duration', 0.0, 's', 'stop stepping after this much scenario time; 0 = unbounded',
-              low=0.0, high=1e7),
-    ParamSpec('autostart', False, '', 'start at once instead of waiting for ~/start'),
-    ParamSpec('command_timeout', 0.05, 's',
-              'realtime: apply zero current when no command arrived for this long (wall '
-              'clock); lockstep: unused, each step applies the command that triggered it',
-              low=0.0, high=10.0, low_open=True),
-    ParamSpec('stall_timeout', 0.2, 's',
-              'lockstep: republish the last joint_states and /clock after this long without '
-              'a command (wall clock)', low=0.0, high=60.0, low_open=True),
-    ParamSpec('recorder_lead', 0.0, 's',
-              'lockstep: hold a command while the recorder (recorder_progress) is more than '
-              'this much sim time behind, so a recorder short of CPU loses nothing; 0 = '
-              'never wait', low=0.0, high=60.0),
-    ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into joint_states'),
-    ParamSpec('diagnostics_rate_hz', 2.0, 'Hz',
-              'rate of /diagnostics (steady clock); one also goes out at start and at the end',
-              low=0.1, high=100.0),
-) + TICK_PARAMS
-"""
-Every parameter of the simulator node (config/sim.yaml holds the same defaults).
-
-In real time its ticks, and so its joint_states stamps, fall on the wall-clock grid of
-``tick_offset`` (:mod:`orthosis_ntsm.ros.ticker`); a controller with a larger
-``tick_offset`` then ticks at a fixed time after each state.
-"""
-
-START_ONLY = ('mode', 'scenario', 'time_origin', 'joint_name', 'tick_offset', 'tick_spin')
-"""Parameters read once at construction; a later change is refused with the reason."""
 
 CLOCK_QOS = DATA_QOS
 """/clock: reliable publisher; rclpy's time source subscribes best effort, depth 1."""
@@ -120,12 +74,11 @@ RECORDER_WAIT_TIMEOUT = 1.0
 class OrthosisSim(Node):
     """Simulated knee orthosis: joint_states out, current_command in, lock-step or real time."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs) -> None:
+    def __init__(self, node_name: str = SIM_NODE, **kwargs) -> None:
         """Declare the parameters, load the scenario and wire topics, service and timers."""
         super().__init__(node_name, **kwargs)
         values = ros_params.declare(self, SIM_PARAMS)
         self._gate = ros_params.ParameterGate(self, SIM_PARAMS, on_change=self._on_change)
-        self.add_on_set_parameters_callback(self._refuse_start_only)
         self.mode = str(values['mode'])
         self.joint_name = str(values['joint_name'])
         self.core = SimCore.from_scenario(str(values['scenario']))
@@ -180,15 +133,6 @@ class OrthosisSim(Node):
             self.start()
 
     # -- parameters --------------------------------------------------------------------
-
-    def _refuse_start_only(self, parameters: list[Parameter]) -> SetParametersResult:
-        for parameter in parameters:
-            if parameter.name in START_ONLY:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'parameter {parameter.name!r} is read at start only; restart the '
-                           'node to change it')
-        return SetParametersResult(successful=True)
 
     def _on_change(self, names: set[str]) -> None:
         values = ros_params.read(self, SIM_PARAMS)
@@ -417,7 +361,7 @@ class OrthosisSim(Node):
 
 
 parse_args = ros_node_main.node_options(
-    NODE_NAME,
+    SIM_NODE,
     'Simulated knee orthosis and wearer: publishes joint_states and '
     'human_torque (and /clock in lock-step), subscribes current_command; '
     'service ~/start (std_srvs/Trigger).',
@@ -427,7 +371,7 @@ parse_args = ros_node_main.node_options(
 
 def main(args: Sequence[str] | None = None) -> None:
     """Run the node until Ctrl-C, SIGTERM or an external shutdown."""
-    ros_node_main.run(NODE_NAME, lambda _options: OrthosisSim(), parse_args, args)
+    ros_node_main.run(SIM_NODE, lambda _options: OrthosisSim(), parse_args, args)
 
 
 if __name__ == '__main__':

@@ -24,27 +24,11 @@ from orthosis_ntsm.ros import node_main as ros_node_main
 from orthosis_ntsm.ros import params as ros_params
 from orthosis_ntsm.ros.qos import DATA_QOS
 from orthosis_ntsm.ros.ticker import ClockTicker
-from orthosis_ntsm.core.params import ParamSpec
-from orthosis_ntsm.core.params import TRAJECTORY_PARAMS
+from orthosis_ntsm.core.node_params import TRAJECTORY_SPECS
 from orthosis_ntsm.core.params import Value
 from orthosis_ntsm.core.reference import SinusoidReference
-from orthosis_ntsm.core.topics import DEFAULT_JOINT
 from orthosis_ntsm.core.topics import REFERENCE
-
-NODE_NAME = 'trajectory_publisher'
-
-NODE_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('time_origin', -1.0, 's',
-              'ROS time at which scenario time is 0 (the simulator\'s time_origin); '
-              'negative = the time of the first tick; real time: wall-clock seconds',
-              low=-1.0, high=1e10),
-    ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into the reference'),
-    ParamSpec('lead', 0.0, 's',
-              'publish the setpoints up to this far ahead of the clock (at least one '
-              'period); sim time only, so the node can wake less often than it publishes',
-              low=0.0, high=10.0),
-)
-"""Settings of this node that are not reference parameters (see lockstep.md)."""
+from orthosis_ntsm.core.topics import TRAJECTORY_NODE
 
 LOCKSTEP_PACE = 0.01
 """
@@ -54,9 +38,6 @@ On sim time the node takes /clock in batches, at most every 10 ms of wall time.
 the newest value matters; with ``lead`` covering the sim time that passes meanwhile, the
 setpoints are still at the controller before its ticks need them.
 """
-
-SPECS: tuple[ParamSpec, ...] = TRAJECTORY_PARAMS + NODE_PARAMS
-"""Every parameter the node declares, in declaration order."""
 
 REFERENCE_KEYS = ('mean', 'amplitude', 'frequency', 'smooth_start', 'margin')
 
@@ -85,16 +66,17 @@ def make_reference(values: Mapping[str, Value]) -> SinusoidReference:
 class TrajectoryPublisher(Node):
     """Publish the desired knee trajectory on ``reference`` at ``rate_hz``."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs) -> None:
+    def __init__(self, node_name: str = TRAJECTORY_NODE, **kwargs) -> None:
         """Declare the parameters, check them with the core and start the timer."""
         super().__init__(node_name, **kwargs)
-        values = ros_params.declare(self, SPECS)
+        values = ros_params.declare(self, TRAJECTORY_SPECS)
         self._reference = make_reference(values)
         self._values = values
         self._origin_ns: int | None = None
         self._next_ns: int | None = None
         self._changed: set[str] = set()
-        self._gate = ros_params.ParameterGate(self, SPECS, make_reference, self._changed.update)
+        self._gate = ros_params.ParameterGate(self, TRAJECTORY_SPECS, make_reference,
+                                              self._changed.update)
         self._publisher = self.create_publisher(JointTrajectory, REFERENCE, REFERENCE_QOS)
         self._ticker = ClockTicker(self, 1.0 / float(values['rate_hz']), self._tick)
         self.published = 0
@@ -109,7 +91,7 @@ class TrajectoryPublisher(Node):
         """Take parameter changes into account, at the start of a tick."""
         changed = set(self._changed)
         self._changed.clear()
-        values = ros_params.read(self, SPECS)
+        values = ros_params.read(self, TRAJECTORY_SPECS)
         if changed & set(REFERENCE_KEYS):
             self._reference = make_reference(values)
         if 'time_origin' in changed:
@@ -168,10 +150,10 @@ class TrajectoryPublisher(Node):
 
 
 parse_args = ros_node_main.node_options(
-    NODE_NAME,
+    TRAJECTORY_NODE,
     'Publish the sinusoidal knee reference theta_d = mean + amplitude '
     'sin(frequency t) on "reference" (trajectory_msgs/JointTrajectory).',
-    SPECS)
+    TRAJECTORY_SPECS)
 """Parse this node's own options (``argv`` without ROS arguments)."""
 
 
@@ -182,7 +164,7 @@ def main(args: Sequence[str] | None = None) -> None:
             return ros_node_main.BatchingExecutor(context=node.context, pace=LOCKSTEP_PACE)
         return ros_node_main.events_executor(node)
 
-    ros_node_main.run(NODE_NAME, lambda _options: TrajectoryPublisher(), parse_args, args,
+    ros_node_main.run(TRAJECTORY_NODE, lambda _options: TrajectoryPublisher(), parse_args, args,
                       make_executor=make_executor)
 
 

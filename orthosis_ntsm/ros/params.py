@@ -8,6 +8,8 @@ name, default, unit, range and meaning once. This module makes a
 ``ParameterDescriptor`` from each, declares them on a node, reads them back, and installs
 the set-parameters callbacks that keep a running node consistent:
 
+- start-only parameters (``read_only`` in the table, and rclpy's ``use_sim_time``) are
+  refused at run time with the reason; the node read them once and would not follow;
 - a pre-set callback turns an integer given for a floating-point parameter
   (``ros2 param set /ntsm_controller rate_hz 500``) into a double;
 - an on-set callback checks each value with :meth:`ParamSpec.check` and then the whole
@@ -39,6 +41,9 @@ CrossCheck = Callable[[Mapping[str, Value]], object]
 OnChange = Callable[[set[str]], None]
 """Called with the names of parameters that were just set successfully."""
 
+START_ONLY_BUILTINS = ('use_sim_time',)
+"""rclpy's own parameters that our nodes read at start only (clock, executor, ticker)."""
+
 
 def parameter_type(spec: ParamSpec) -> Parameter.Type:
     """Return the ROS parameter type of ``spec`` (from the type of its default)."""
@@ -49,17 +54,17 @@ def parameter_type(spec: ParamSpec) -> Parameter.Type:
         return Parameter.Type.INTEGER
     if kind is float:
         return Parameter.Type.DOUBLE
+    if kind is tuple:
+        return Parameter.Type.STRING_ARRAY
     return Parameter.Type.STRING
 
 
 def constraints_text(spec: ParamSpec) -> str:
     """Return the human-readable constraint, e.g. ``(1, 2)`` or ``one of ntsm, pid``."""
-    if isinstance(spec.default, bool):
-        return 'true or false'
-    text = spec.range_text()
+    text = 'true or false' if isinstance(spec.default, bool) else spec.range_text()
     if spec.unit and not spec.choices and text != 'any':
         text = f'{text} {spec.unit}'
-    return text
+    return text + ('; read at start only' if spec.read_only else '')
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -114,17 +119,31 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Value]:
     values: dict[str, Value] = {}
     for spec in specs:
         try:
-            parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            parameter = node.declare_parameter(spec.name, _ros_default(spec), descriptor(spec))
         except Exception as exc:  # rclpy raises several exception types for bad overrides
             raise ParameterError(
                 f'parameter {spec.name!r}: {exc} (allowed: {constraints_text(spec)})') from exc
-        values[spec.name] = spec.check(parameter.value)
+        values[spec.name] = spec.check(_value(spec, parameter.value))
     return values
+
+
+def _ros_default(spec: ParamSpec) -> object:
+    """Return the default as rclpy declares it (an empty list only by its type)."""
+    if isinstance(spec.default, tuple):
+        return list(spec.default) if spec.default else Parameter.Type.STRING_ARRAY
+    return spec.default
+
+
+def _value(spec: ParamSpec, value: object) -> Value:
+    """Return a declared parameter's value in the table's type (lists as tuples)."""
+    if isinstance(spec.default, tuple):
+        return spec.default if value is None else tuple(value)
+    return value
 
 
 def read(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Value]:
     """Return ``{name: value}`` of the declared parameters ``specs``."""
-    return {spec.name: node.get_parameter(spec.name).value for spec in specs}
+    return {spec.name: _value(spec, node.get_parameter(spec.name).value) for spec in specs}
 
 
 class ParameterGate:
@@ -136,6 +155,8 @@ class ParameterGate:
         """Install the pre-, on- and post-set callbacks; declare ``specs`` first."""
         self._node = node
         self._specs = {spec.name: spec for spec in specs}
+        self._start_only = {spec.name for spec in specs if spec.read_only} | set(
+            START_ONLY_BUILTINS)
         self._cross_check = cross_check
         self._on_change = on_change
         node.add_pre_set_parameters_callback(self.pre_set)
@@ -166,7 +187,13 @@ class ParameterGate:
         return proposed
 
     def on_set(self, parameters: list[Parameter]) -> SetParametersResult:
-        """Accept ``parameters`` only if each and the whole resulting set are valid."""
+        """Accept ``parameters`` only if none is start-only and the resulting set is valid."""
+        for parameter in parameters:
+            if parameter.name in self._start_only:
+                reason = (f'parameter {parameter.name!r} is read at start only; restart the '
+                          'node to change it')
+                self._node.get_logger().warning(f'parameter change refused: {reason}')
+                return SetParametersResult(successful=False, reason=reason)
         changes = {p.name: p.value for p in parameters if p.name in self._specs}
         if not changes:
             return SetParametersResult(successful=True)

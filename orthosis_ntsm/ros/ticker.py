@@ -36,7 +36,6 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.core.params import ParamSpec
 
 
 def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
@@ -47,19 +46,6 @@ def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
 def grid_after(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
     """Return the earliest grid time k x period + offset [ns] after ``t_ns``."""
     return grid_at_or_before(t_ns, period_ns, offset_ns) + period_ns
-
-
-TICK_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('tick_offset', 0.0, 's',
-              'wall clock only: the ticks fall at whole multiples of the period plus this '
-              '(their phase against other nodes); < the period', low=0.0, high=1.0),
-    ParamSpec('tick_spin', 0.0, 's',
-              'wall clock only: the timer fires this early and the tick busy-waits to its '
-              'time, taking inputs meanwhile (a steadier period for up to this much CPU '
-              'time per tick); < the period',
-              low=0.0, high=0.01),
-)
-"""Where a node's wall-clock ticks fall (module docstring); sim time ignores them."""
 
 
 def check_tick_timing(period: float, offset: float, spin: float) -> None:

@@ -1,0 +1,17 @@
+# orthosis_play parameters (orthosis_ntsm)
+# Generated from the ParamSpec tables: python -m orthosis_ntsm.cli.params config
+# (test/test_ros_params.py checks that this file matches them).
+/**:
+  ros__parameters:
+    # playback speed factor; (0, 1000]; read at start only
+    rate: 1.0
+    # publish /clock: header stamps of stamped messages, else log time; true or false; read at start only
+    clock: false
+    # play only these topics; [] = all; list of names; read at start only
+    topics: []
+    # start again at the end; true or false; read at start only
+    loop: false
+    # skip the first this many seconds of the bag [s]; [0, 1e+09] s; read at start only
+    start: 0.0
+    # wait until each of these played topics (or /clock with clock) has a subscriber; list of names; read at start only
+    wait_for: []
