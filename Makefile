@@ -24,10 +24,8 @@ export ROS_DOMAIN_ID
 FASTRTPS_DEFAULT_PROFILES_FILE ?= $(CURDIR)/orthosis_ntsm/ros/fastdds_profile.xml
 export FASTRTPS_DEFAULT_PROFILES_FILE
 
-# pip on this kind of machine warns about its extra local indexes; drop only those lines.
-# (Errors still show and still fail the recipe: pipefail. The editable install runs with
-# PYTHONWARNINGS=ignore to silence setuptools' generic 'Editable installation' notice.)
-PIP_FILTER = { grep -v -e '/opt/pypi' -e '/opt/wheels' || true; }
+# The editable install runs with PYTHONWARNINGS=ignore to silence setuptools' generic
+# 'Editable installation' notice.
 
 .PHONY: all demo test bench lint clean venv
 
@@ -45,8 +43,8 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	  echo "creating $(VENV) with $$($(PYTHON) --version)"; \
 	  $(PYTHON) -m venv $(VENV); fi
 	@echo 'installing requirements.txt into $(VENV) (first use, or after requirements.txt or setup.py changed)'
-	@$(PIP) install -q -r requirements.txt 2>&1 | $(PIP_FILTER)
-	@PYTHONWARNINGS=ignore $(PIP) install -q -e . --no-deps 2>&1 | $(PIP_FILTER)
+	@$(PIP) install -q -r requirements.txt
+	@PYTHONWARNINGS=ignore $(PIP) install -q -e . --no-deps
 	@touch $@
 
 demo: $(STAMP)
