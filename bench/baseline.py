@@ -5,9 +5,9 @@ The platform's own floor for the real-time benches: a bare 1 kHz loop, and steal
 
 A 1 kHz ``time.sleep`` loop that does nothing else, at the controller's SCHED_FIFO priority
 when permitted, measured in the same run as the graph: the late ticks and period jitter of
-a loop with no work are the machine's. On this VM they are the hypervisor's (traced by
-bench_platform.py: nothing ran on the loop's CPU while its timer was late), and
-``/proc/stat`` counts only part of that as stolen.
+a loop with no work are the machine's. On a virtual machine they are mostly pauses of the
+virtual CPU (bench_platform.py traces them), of which ``/proc/stat`` counts only part as
+stolen.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ def grid_loop_result(loop: subprocess.Popen) -> dict:
 
 
 def steal_seconds() -> float:
-    """Return the CPU time the hypervisor took from this machine since boot [s]."""
+    """Return the CPU time stolen from this machine since boot (/proc/stat steal) [s]."""
     with open('/proc/stat', encoding='ascii') as stat:
         fields = stat.readline().split()
     return int(fields[8]) / os.sysconf('SC_CLK_TCK') if len(fields) > 8 else math.nan

@@ -5,12 +5,12 @@ Is this machine fit for a 1 kHz loop? Its floor, and what held the loop back in 
 
 Runs a bare 1 kHz ``time.sleep`` loop (no ROS, no work; SCHED_FIFO 50 when permitted) for
 ``--duration`` seconds and reports the kernel's preemption model, the periods more than
-5 ms late, the longest period and the CPU time the hypervisor reports as stolen. As root
+5 ms late, the longest period and the CPU time the host reports as stolen. As root
 with tracefs, it also traces the scheduler (task switches, wake-ups, interrupts, page
 faults) and, at the first period longer than ``--stall`` ms, says what the loop's CPU did
 meanwhile: which other tasks ran and for how long, how long interrupts took, and how long
 nothing at all was traced. A stall in which the guest ran nothing else and the loop's own
-wake-up still waited is time the virtual CPU did not run (the hypervisor's), which no
+wake-up still waited is time the virtual CPU did not run (the host's), which no
 software in the guest can remove. Writes bench/results/bench_platform.json and a figure
 of the periods over the run (bench_platform.png; README: doc/figures/platform_periods.png).
 
@@ -94,7 +94,7 @@ def verdict(found: dict) -> str:
     """Return one line naming the likely holder of the CPU in a stall."""
     busy = sum(found['other_tasks'].values()) + found['irq_ms']
     if found['silent_ms'] >= 0.5 * found['stall_ms'] and busy < 0.2 * found['stall_ms']:
-        return ('nothing ran in the guest for most of it: the hypervisor did not run the '
+        return ('nothing ran in the guest for most of it: the host did not run the '
                 'virtual CPU, or delivered its timer late')
     if found['other_tasks']:
         name = max(found['other_tasks'], key=found['other_tasks'].get)

@@ -10,8 +10,8 @@ a shorter run) to the end, against the target of at most 10 %, and whether a run
 ticks (two or more consecutive ticks more than 5 ms late) occurred. First, as the baseline
 of the same run, a bare 1 kHz sleep loop runs alone at the controller's priority for
 ``--baseline`` seconds: the late ticks of a loop that does nothing are the platform's own
-(on a VM, mostly CPU time stolen by the hypervisor, also reported). Prints a table and
-writes bench/results/bench_soak.json.
+(on a virtual machine, mostly pauses of the virtual CPU; the steal time is reported too).
+Prints a table and writes bench/results/bench_soak.json.
 
     .venv/bin/python bench/bench_soak.py [--duration 600]
 """
@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"late ticks (> 5 ms late): {result['late_ticks']}, longest run: {late_run_max} -> "
           f"run of late ticks: {'YES' if result['late_run_occurred'] else 'no'}; "
           f'controller states in /diagnostics during the run: {in_run}, after it: {after_run}')
-    print(f'CPU time stolen by the hypervisor during the soak: {steal:.2f} s '
+    print(f'CPU time stolen by the host during the soak: {steal:.2f} s '
           '(a late tick is a pause of > 5 ms)')
     passed = (passed and not result['late_run_occurred'] and 'FAULT' not in in_run
               and bool(in_run))

@@ -20,11 +20,11 @@ RUN = ('          <idle>-0       [000] d..2. 45249.518141: sched_switch: prev_co
        'next_prio=49\n')
 MARK = ('          python-26336   [000] ...1. 45249.518563: tracing_mark_write: STALL 26336 0 '
         '45249.513145 45249.518152\n')
-# Session 6, this VM: the loop slept at .513159 and its 1 ms timer woke it at .518115,
-# with not one event on its CPU in between.
+# A traced stall: the loop slept at .513159 and its 1 ms timer woke it at .518115, with not
+# one event on its CPU in between.
 
 
-def test_a_silent_stall_is_the_hypervisor():
+def test_a_silent_stall_is_the_virtual_cpu_not_running():
     found = attribute(HEAD + SLEEP + WAKE + RUN + MARK)
     assert found['cpu'] == 0
     assert abs(found['stall_ms'] - 5.007) < 1e-3
@@ -32,7 +32,7 @@ def test_a_silent_stall_is_the_hypervisor():
     assert abs(found['wake_to_run_ms'] - 0.026) < 1e-3
     assert found['other_tasks'] == {}
     assert found['silent_ms'] > 4.9
-    assert 'hypervisor' in verdict(found)
+    assert 'did not run the virtual CPU' in verdict(found)
 
 
 def test_a_task_that_held_the_cpu_is_named():
@@ -56,7 +56,7 @@ def test_a_trace_without_a_stall_marker_attributes_nothing():
 
 def test_a_window_names_the_task_current_longest_on_each_cpu():
     # CPU 0 idle through the window but for one switch; CPU 1 runs the recorder for 4 ms
-    # while nothing happens anywhere for 3.5 ms (the shape of session 6's late ticks).
+    # while nothing happens anywhere for 3.5 ms (the shape of a traced late tick).
     lines = [
         '          <idle>-0       [000] d..2. 100.000500: sched_switch: prev_comm=swapper/0 '
         'prev_pid=0 prev_prio=120 prev_state=R ==> next_comm=sim next_pid=5 next_prio=49',
