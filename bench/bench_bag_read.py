@@ -1,7 +1,7 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Bench: decode a 60 s, 1 kHz contract bag into numpy series (issue 4 target: <= 2 s).
+Bench: decode a 60 s, 1 kHz contract bag into numpy series (target: <= 2 s).
 
 For each storage (MCAP, sqlite3) it writes a bag of the full contract (joint_states,
 reference, current_command, controller_state, human_torque, each at 1 kHz) in a temp

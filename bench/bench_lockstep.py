@@ -7,7 +7,7 @@ Runs ``orthosis_experiment --mode lockstep`` on a scenario and reads the wall ti
 stepping phase (from ~/start until /clock reaches the end; start-up and shutdown are
 reported separately) from its manifest, and counts what the bag holds: a run whose recorder
 lost messages (a starved recorder falls behind the writers' keep-last history) does not
-count as fast. Target: >= 2x real time with a complete bag (issue 3).
+count as fast. Target: >= 2x real time with a complete bag.
 """
 
 import argparse

@@ -15,10 +15,9 @@ delivery, the wait for the tick and the law. Only ticks while the simulator ran 
 after 1 s of warm-up. The simulator stamps its states on the grid of its ticks; a stamp
 missing from joint_states is a tick that came more than a period late.
 
-An earlier version timed arrivals at an extra observer node at normal scheduling; on two
-cores that observer waited behind the real-time nodes, and its figures (p99 |error|
-1.0-1.6 ms against 0.14-0.3 ms in the controller, same runs) measured its own delays.
-Targets (issue 3): p99 period error <= 100 us, p99 latency <= 1 ms, no tick > 5 ms late.
+The times come from the controller itself: an observer node at normal scheduling would wait
+behind the real-time nodes and measure its own delays.
+Targets: p99 period error <= 100 us, p99 latency <= 1 ms, no tick > 5 ms late.
 Writes bench/results/bench_realtime.json and a figure of the three distributions
 (bench_realtime.png; README shows one as doc/figures/realtime_ticks.png). With ``--trace``
 (root) the scheduler is traced during the run, and for each tick more than 5 ms late it

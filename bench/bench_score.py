@@ -3,9 +3,9 @@
 """
 Bench: score a 60 s, 1 kHz bag of the full topic contract, against rosbags' generic loop.
 
-Target (issue 4): the bag (six topics at 1 kHz, 360k messages) is scored in <= 2 s.
+Target: the bag (six topics at 1 kHz, 360k messages) is scored in <= 2 s.
 In the same run it times rosbags' AnyReader read + deserialize loop over the same bag
-(design.md section 8 measured ~61k msg/s for it) and prints the ratio. Writes
+(about 60k messages a second) and prints the ratio. Writes
 bench/results/bench_score.json.
 
     .venv/bin/python bench/bench_score.py [--seconds 60] [--storage mcap] [--repeat 3]

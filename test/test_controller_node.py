@@ -34,7 +34,7 @@ pytestmark = pytest.mark.ros
 
 T0 = 1_000_000_000          # sim time of the first tick [ns] (the simulator's time_origin)
 PERIOD = 1_000_000          # 1 ms
-TIMEOUT = 10.0              # s, generous for a loaded 2-core machine
+TIMEOUT = 10.0              # s, generous for a loaded machine
 
 
 def time_msg(t_ns: int):

@@ -1,7 +1,7 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Fault injection (issue 5): each fault is injected into real node processes and its outcome checked.
+Fault injection: each fault is injected into real node processes and its outcome checked.
 
 The nodes run as separate processes started like ``ros2 run`` (see test/ros_helpers.py);
 an in-process observer records ``current_command`` with receive times and
@@ -46,7 +46,7 @@ from orthosis_ntsm.core.safety import SafetySupervisor  # noqa: E402
 from orthosis_ntsm.core.safety import STATE_STALLED  # noqa: E402
 
 ZERO_WITHIN_MS = 50.0
-"""Issue 5: current_command is 0 within 50 ms of the simulator's death."""
+"""Required: current_command is 0 within 50 ms of the simulator's death."""
 
 SETTLED = 20
 """Zero commands in a row that count as 'the output is at 0 A'."""
@@ -59,16 +59,16 @@ ENABLED_CODE, FAULT_CODE, ESTOP_CODE = 1.0, 2.0, 3.0
 LOCKSTEP_STALL_TIMEOUT = 0.15
 """
 stall_timeout of the lock-step controller here [s]. On sim time the plant cannot move
-without commands, so the 50 ms of issue 5 is a real-time requirement; in lock-step the
+without commands, so the 50 ms is a real-time requirement; in lock-step the
 check only has to notice a dead simulator and must not mistake a pause of a loaded
-2-core machine for one (the default 30 ms did, in about one run of ten, before the kill).
+machine for one (the default 30 ms may).
 The test asserts 0 A within this timeout plus the 50 ms."""
 
 REALTIME_STATE_TIMEOUT = 0.03
 """
 state_timeout of the real-time controller here [s]: the default 10 ms faults on its own on
-a loaded 2-core machine (three Python nodes at 1 kHz plus the observer); 30 ms still gives
-0 A within the 50 ms of issue 5."""
+a loaded machine (three Python nodes at 1 kHz plus the observer); 30 ms still gives
+0 A within the required 50 ms."""
 
 
 class Graph:
@@ -128,7 +128,7 @@ def start_closed_loop(graph: Graph, mode: str, tag: str = '') -> NodeProc:
         # Real time: enable once data flows (autostart would enable on the very first state,
         # while the graph's discovery still delays messages), and once the controller says
         # it could: the observer's own link to the simulator may come up before the
-        # controller's (seen once in CI: 200 states here, none there yet).
+        # controller's (200 states here, none there yet).
         seen = len(graph.obs.states)
         graph.obs.wait_for(lambda: len(graph.obs.states) > seen + 200, 'joint states',
                            30.0, graph.live())

@@ -100,7 +100,7 @@ def test_namespaced_and_remapped_graph(processes, ros_env: dict[str, str]):
         spin_until(lambda: any(s.name == f'{NAMESPACE}/ntsm_controller: safety'
                                for d in diagnostics for s in d.status), 'diagnostics')
         # The graph's node list comes from discovery, which may trail the data by a moment
-        # (seen once in CI: the controller's messages were in, its name not yet).
+        # (the controller's messages are in, its name not yet).
         spin_until(lambda: {('ntsm_controller', NAMESPACE), ('trajectory_publisher', NAMESPACE)}
                    <= set(node.get_node_names_and_namespaces()), 'both nodes in the graph')
         subscribed = dict(node.get_subscriber_names_and_types_by_node(

@@ -5,7 +5,7 @@ Crash-safe rosbag2 writer on rosbags: MCAP by default, sqlite3 on request.
 
 It writes messages that are already CDR-serialized (no decode and re-encode).
 
-Crash safety (design.md section 8, issue 5). rosbags' MCAP writer keeps a 1 MiB chunk in
+Crash safety. rosbags' MCAP writer keeps a 1 MiB chunk in
 memory and writes the summary, footer and metadata.yaml only at close; its sqlite3
 writer keeps every message in one transaction committed at close. So a killed recorder
 loses up to a MiB of MCAP data, or every sqlite3 message. This module swaps in two

@@ -53,22 +53,19 @@ CONTROLLER_STALL_TIMEOUT = 2.0
 """
 Lock-step: the controller's wall-clock stall watchdog [s].
 
-Its default (30 ms) suits a graph running at real-time speed; a lock-step graph of four
-Python processes on two cores pauses longer than that now and then (scheduling, garbage
-collection), and a latched FAULT would zero the rest of the run. The simulator's own
-``stall_timeout`` (0.2 s) already recovers lost messages, and a dead simulator is seen
-by the runner at once. Override with ``--param controller.stall_timeout:=S``.
+Its default (30 ms) suits a graph at real-time speed. A lock-step graph of Python processes
+may pause longer (scheduling, garbage collection), and a latched FAULT would zero the rest
+of the run; the simulator's ``stall_timeout`` recovers lost messages and the runner sees a
+dead simulator at once. Override with ``--param controller.stall_timeout:=S``.
 """
 
 CONTROLLER_STATE_TIMEOUT = 0.03
 """
 Real time: the controller's state watchdog [s].
 
-Its default (10 ms, ten periods) is what a lone controller should use; with four Python
-nodes at 1 kHz on two cores the simulator's joint states sometimes come 10-30 ms apart,
-and a soak latched FAULT (stale_state) within a minute at 10 ms (and, less often, at
-30 ms). 30 ms still gives 0 A within the 50 ms of a dead simulator
-(test/test_fault_injection.py uses the same value).
+Its default (10 ms, ten periods) suits a lone controller; four Python nodes at 1 kHz sharing
+a few cores sometimes see the simulator's states 10-30 ms apart. 30 ms still gives 0 A
+within 50 ms of a dead simulator (test/test_fault_injection.py uses the same value).
 Override with ``--param controller.state_timeout:=S``.
 """
 
@@ -76,15 +73,11 @@ REFERENCE_RATE_HZ = 100.0
 """
 The trajectory's publishing rate [Hz] in the runner's graph (the node's own default is 1 kHz).
 
-The controller evaluates the newest setpoint at its tick time by its Taylor terms
-(theta_d, theta_d_dot, theta_d_ddot), so 10 ms between setpoints costs, for the paper's
-sinusoid (A = pi/6, omega = 1 rad/s), at most A omega^3 h^3 / 6 = 9e-8 rad in theta_d,
-2.6e-5 rad/s in theta_d_dot and 5e-3 rad/s^2 in theta_d_ddot. It saves 900 messages a
-second to the controller and the recorder (and, in real time, 900 wake-ups of the
-trajectory node): on two cores the graph is bound by context switches, and this took about
-a fifth of the CPU time in real time and lock-step from 1.23x to 1.4x real time.
-Lock-step stays deterministic (the controller waits for a setpoint stamped at or after its
-tick and uses the newest at or before it), and
+The controller evaluates the newest setpoint at its tick time by its Taylor terms, so 10 ms
+between setpoints costs, for the paper's sinusoid (A = pi/6, omega = 1 rad/s), at most
+A omega^3 h^3 / 6 = 9e-8 rad in theta_d, 2.6e-5 rad/s in theta_d_dot and 5e-3 rad/s^2 in
+theta_d_ddot. It saves 900 messages a second to the controller and the recorder, and the
+graph is bound by the cost of a message. Lock-step stays deterministic, and
 ``closed_loop.simulate(..., reference_rate_hz=REFERENCE_RATE_HZ)`` models the same graph.
 Override with ``--param trajectory.rate_hz:=1000``.
 """
@@ -93,41 +86,31 @@ TRAJECTORY_LEAD = 0.1
 """
 Lock-step: the trajectory publisher's ``lead`` [s], how far ahead of /clock it publishes.
 
-It takes /clock in 10 ms batches of wall time (trajectory_node.LOCKSTEP_PACE), in which a
-run at 2-3x moves 20-30 ms of sim time; 0.1 s of setpoints ahead (ten at 100 Hz) keeps the
-controller from waiting for one. The setpoints are those of a run without the lead, so
-the numbers do not change.
+It takes /clock in 10 ms batches of wall time, in which a run at 2-3x real time moves
+20-30 ms of sim time; ten setpoints ahead keep the controller from waiting for one. The
+setpoints are those of a run without the lead, so the numbers do not change.
 """
 
 RECORDER_LEAD = 0.08
 """
 Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
 
-The writers keep the last 100 samples (ros_qos.DATA_DEPTH, 0.1 s at 1 kHz); a recorder
-that falls further behind in receiving loses the oldest. The simulator holds a command
-while it is more than 80 ms of sim time ahead of the recorder's ``recorder_progress``:
-eight of the recorder's 10 ms batches (0.25 s with the earlier depth of 1000; lock-step
-speed the same within noise, 2.60-2.69x in three runs).
+The writers keep the last 100 samples (ros.qos.DATA_DEPTH, 0.1 s at 1 kHz); a recorder that
+falls further behind loses the oldest. The simulator holds a command while it is more than
+80 ms of sim time ahead of the recorder's ``recorder_progress``: eight of the recorder's
+10 ms batches, inside that depth.
 """
 
 DEFAULT_RT_PRIORITY = 50
 """
 SCHED_FIFO priority of the control loop's nodes (ros2_control's default for its loop).
 
-Real time, the simulator and the controller: measured on the 2-core machine, 30 s at
-1 kHz, before REALTIME_TICKS (free-running timers, timed at an observer node), with normal
-scheduling 10-22 ticks came more than 5 ms late and the state -> command latency was p50
-0.3-0.6 ms, p99 2.6 ms; with priority 50, 1-10 ticks and p99 1.0-2.3 ms.
-
-Lock-step, the simulator, the controller and the trajectory: a period is a chain of
-wake-ups (command -> simulator -> joint_states and /clock -> controller -> command), and
-under normal scheduling each waits its turn behind the recorder. The recorder stays at
-normal scheduling and the simulator paces itself by its progress (RECORDER_LEAD): without
-that pacing the loop at priority 50 starved the recorder, which lost 3-12 % of the
-messages in 3 of 4 runs (the writers' keep-last history moved on). Measured with
-bench_lockstep.py (20 s of dummy, bags complete): priority 50 2.12-2.65x real time in 11
-of 17 runs and 1.64-1.99x in the others, normal scheduling 1.50-1.76x in 3 runs
-interleaved with 3 of those.
+Real time, the simulator and the controller: at normal scheduling their ticks wait behind
+every other process (several times more ticks > 5 ms late, latency p99 above 2 ms).
+Lock-step, also the trajectory: a period is a chain of wake-ups (command -> simulator ->
+joint_states and /clock -> controller -> command), each of which would otherwise wait its
+turn behind the recorder. The recorder stays at normal scheduling, and the simulator paces
+itself by the recorder's progress (RECORDER_LEAD), so the loop cannot starve it.
 """
 
 REALTIME_TICKS: dict[str, dict[str, float]] = {
@@ -135,26 +118,13 @@ REALTIME_TICKS: dict[str, dict[str, float]] = {
     'controller': {'tick_offset': 6e-4, 'tick_spin': 3e-4},
 }
 """
-Real time: where the simulator's and the controller's 1 kHz ticks fall (ros_ticker).
+Real time: where the simulator's and the controller's 1 kHz ticks fall (ros.ticker).
 
 The simulator ticks on whole milliseconds of the wall clock and the controller 0.6 ms
-later, after the state of the same millisecond has arrived in nearly every period (the
-controller handled it p50 0.27 ms, p98 0.55 ms after its stamp; a later one waits a
-period). Both wake 0.3 ms early and busy-wait to the tick, taking their inputs meanwhile.
-Measured with bench_realtime.py, interleaved runs of 20 s on the 2-core VM:
-
-- grid, no spin: tick p50 0.14-0.18 ms after its grid time, p99 0.37-0.42 ms; period
-  p99 |error| 0.42-0.44 ms; joint_states -> current_command latency p50 0.87-0.92 ms,
-  p99 1.38-1.41 ms;
-- grid and 0.3 ms spin: tick p50 3 us after its grid time, p99 0.10-0.18 ms; period
-  p99 |error| 0.25-0.39 ms; latency p50 0.71-0.73 ms, p99 1.02-1.27 ms;
-- the timers before (free phase, a plain rclpy timer): period p99 |error| 0.30-0.44 ms.
-
-With 0.5 ms of spin (five runs) the period p99 |error| was 47-197 us and the latency p99
-0.84-1.37 ms: no clear gain for 0.2 ms more CPU per tick in each node. The busy-wait
-costs CPU: with 0.3 ms the graph took 1.4 cores instead of 1.0. What is left of the
-period error is ticks the platform held back: a bare loop sharing the machine with the
-graph at the same priority was more than 0.1 ms late in 0.8-1.4 % of its periods.
+later, when the state of the same millisecond has arrived in nearly every period (p98 of
+its delivery: 0.55 ms). Both wake 0.3 ms early and busy-wait to the tick, taking their
+inputs meanwhile: the EventsExecutor's timer fires about 0.15 ms late, and the spin puts a
+tick within microseconds of its time for about 0.4 of a core (doc/realtime.md).
 """
 
 RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}

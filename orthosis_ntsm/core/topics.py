@@ -1,6 +1,6 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""The topic contract of design.md section 4: relative names and ROS 2 types."""
+"""The topic contract (msg_docs/): relative names and ROS 2 types."""
 
 JOINT_STATES = 'joint_states'
 REFERENCE = 'reference'

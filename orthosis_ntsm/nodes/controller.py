@@ -95,7 +95,7 @@ Settings of the node itself, beside the core's tables.
 ``stall_timeout`` defaults to 30 ms: in lock-step the simulator answers each command
 within about 1 ms, so 30 ms is 30 round trips of slack for a slow or loaded machine, and
 with the 5 ms check period the output is at 0 A within about 35 ms of the last message,
-inside the 50 ms of issue 5. A tick pending for its reference is not a stall (the
+inside the required 50 ms. A tick pending for its reference is not a stall (the
 simulator answered), and a pause of the controller process itself (its check timer
 late by more than half the timeout) is not taken for one; the stall must be seen by two
 checks in a row, so a joint state already waiting in the executor is taken first."""

@@ -137,12 +137,9 @@ def lock_memory() -> tuple[bool, str]:
     Keep this process's pages in RAM once touched (mlockall), as ros2_control's realtime_tools.
 
     For a real-time node: a page fault in the loop (or in the rarely run fault path) must
-    not wait for a disk. This VM pages out memory left untouched for about a minute (a DAMON
-    pageout scheme), which is what first suggested it. Measured here it did not remove the
-    simulator's stalls that come every ~120 s (16-40 ms without, 11-23 ms in one 5-minute
-    soak with it), so those are not our page faults. With MCL_ONFAULT nothing is faulted in
-    ahead: RSS stays ~72 MB (300 MB with everything mapped faulted in). Needs CAP_IPC_LOCK
-    or a memlock limit above the process's size.
+    not wait for a disk, and a kernel may page out memory left untouched for a while. With
+    MCL_ONFAULT nothing is faulted in ahead: RSS stays ~72 MB (300 MB with everything
+    mapped faulted in). Needs CAP_IPC_LOCK or a memlock limit above the process's size.
     """
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0:

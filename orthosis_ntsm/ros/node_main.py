@@ -4,12 +4,12 @@
 The ``main()`` every node of the package shares, in the ros2/demos pattern.
 
 Every node spins on rclpy's EventsExecutor: at 1 kHz it keeps the timer period p99 near
-1014 us against 1149 us for the SingleThreadedExecutor (design.md section 8), and it
-roughly halves the CPU time per message, which is what bounds a lock-step run (four
-processes on two cores). Its ``spin()`` dispatches nothing in rclpy 7.1.6, so this loops
-on ``spin_until_future_complete`` with a timeout (see SPIN_TIMEOUT). Its timers manager
-does not support a simulation clock (ros2/rclcpp#2457; here timers fired twice for one
-/clock value, or not for a second), so the periodic work of a node on sim time runs from a
+1014 us against 1149 us for the SingleThreadedExecutor, and it roughly halves the CPU
+time per message, which is what bounds a lock-step run. Its ``spin()`` dispatches nothing
+in rclpy 7.1.6, so this loops on ``spin_until_future_complete`` with a timeout (see
+SPIN_TIMEOUT). Its timers manager
+does not support a simulation clock (ros2/rclcpp#2457: timers fire twice for one /clock
+value, or not for a second), so the periodic work of a node on sim time runs from a
 clock jump callback instead (:class:`orthosis_ntsm.ros.ticker.ClockTicker`).
 """
 

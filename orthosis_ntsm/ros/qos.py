@@ -14,15 +14,12 @@ Reliable, keep last 100, volatile: joint_states, reference, current_command,
 controller_state, human_torque and /clock (publisher side).
 
 Reliable keep-last is only as reliable as the writer's history: a reader that falls more
-than ``depth`` messages behind in receiving them loses the oldest ones (with depth 10 the
-recorder lost 9 in a row in one of four lock-step runs). The recorder keeps 1000 in its
-own readers, so its executor may lag a second; in lock-step the simulator keeps it within
-``recorder_lead`` (80 ms, below this depth). It was 1000 here too, but with 1000 a writer
-spent milliseconds about once a second on its history (its receive thread busy 2.5-4 ms
-on a 124-byte ACKNACK, in strace and a thread sampler): the controller's ticks clustered
-more than a period late at that phase, 40-50 times in 30 s; with 100 the cluster went,
-and lock-step bags stayed complete (14 runs). Best-effort (sensor-data) QoS would be wrong
-for a command, and transient-local would hand a late joiner a stale one.
+than ``depth`` messages behind in receiving them loses the oldest ones. The recorder keeps
+1000 in its own readers, so its executor may lag a second; in lock-step the simulator keeps
+it within ``recorder_lead`` (80 ms, below this depth). A deeper writer history costs: with
+1000 a writer spent milliseconds about once a second on it (its receive thread busy on an
+ACKNACK) and the controller's ticks clustered late at that phase. Best-effort (sensor-data)
+QoS would be wrong for a command, and transient-local would hand a late joiner a stale one.
 """
 
 PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)

@@ -22,7 +22,7 @@ fieldbus devices do on a distributed clock). With ``spin`` > 0 the tick wakes th
 early and busy-waits to its grid time, paying up to ``spin`` x rate of a core for a
 steadier period; meanwhile it takes the node's inputs (``poll``), so the tick finds them handled.
 The EventsExecutor's timer chain (a timer thread, then two events on the main thread)
-wakes about 150 us late at p50 on the 2-core VM, so the busy-wait is shorter than ``spin``.
+wakes about 150 us late at p50, so the busy-wait is shorter than ``spin``.
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ STALL_LIMIT = 30.0
 """A lock-step run whose simulated time does not move for this many wall seconds fails."""
 
 GRAPH_TIMEOUT = 60.0
-"""Longest wait for the graph to connect [s] (four Python processes on two cores)."""
+"""Longest wait for the graph to connect [s] (four Python processes on a loaded machine)."""
 
 
 def expected_links(namespace: str, lockstep: bool,
