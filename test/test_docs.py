@@ -1,0 +1,118 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The documentation stays a user guide: short, linked, about the product.
+
+The README has at most 200 lines and lists every console script of setup.py; every
+relative link in the README, doc/ and msg_docs/ resolves; no tracked file but the changelog
+tells how the package was developed or refers to notes outside the repository.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import re
+import subprocess
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+README = REPO_ROOT / 'README.md'
+README_MAX_LINES = 200
+EXEMPT = {'CHANGELOG.rst', 'test/test_docs.py'}
+"""The changelog tells the package's history; this file holds the patterns."""
+
+DIARY = [
+    r'\bsessions?[ -]\d', r'session by session', r'design\.md', r'\bissues? \d',
+    r'\bfirecracker\b', r'\bhypervisor', r'\b(this|the CI|a CI) VM\b',
+]
+"""Development diary and one machine's story."""
+
+LINK = re.compile(r'!?\[[^\]]*\]\(([^)\s]+)\)')
+SKIPPED_DIRS = {'.git', '.venv', 'build', 'install', 'log', 'demo_out', '__pycache__',
+                '.pytest_cache', 'results'}
+
+
+def tracked_files() -> list[Path]:
+    """Return the repository's tracked files (every file outside build output without git)."""
+    try:
+        listed = subprocess.run(['git', 'ls-files', '-z'], cwd=REPO_ROOT, check=True,
+                                capture_output=True).stdout.decode().split('\0')
+        return [REPO_ROOT / name for name in listed if name]
+    except (OSError, subprocess.CalledProcessError):
+        return [path for path in REPO_ROOT.rglob('*') if path.is_file()
+                and not SKIPPED_DIRS.intersection(path.relative_to(REPO_ROOT).parts)]
+
+
+def text_of(path: Path) -> str | None:
+    """Return the file's text, or None for a binary or missing file."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    if b'\0' in data:
+        return None
+    return data.decode('utf-8', errors='replace')
+
+
+def markdown_pages() -> list[Path]:
+    """Return the README and every page under doc/ and msg_docs/."""
+    return [README, *sorted((REPO_ROOT / 'doc').rglob('*.md')),
+            *sorted((REPO_ROOT / 'msg_docs').rglob('*.md'))]
+
+
+def test_readme_is_at_most_200_lines():
+    lines = README.read_text(encoding='utf-8').splitlines()
+    assert len(lines) <= README_MAX_LINES, f'README.md has {len(lines)} lines'
+
+
+def test_readme_lists_every_executable():
+    setup_text = (REPO_ROOT / 'setup.py').read_text(encoding='utf-8')
+    scripts = re.findall(r"^\s+'(\w+) = [\w.]+:main',$", setup_text, re.MULTILINE)
+    assert scripts, 'no console scripts found in setup.py'
+    rows = set(re.findall(r'^\| `(\w+)` \|', README.read_text(encoding='utf-8'), re.MULTILINE))
+    assert sorted(set(scripts) - rows) == []
+
+
+def test_readme_quick_start_commands_exist():
+    readme = README.read_text(encoding='utf-8')
+    makefile = (REPO_ROOT / 'Makefile').read_text(encoding='utf-8')
+    for target in ('demo', 'test'):
+        assert f'make {target}' in readme
+        assert re.search(rf'^{target}:', makefile, re.MULTILINE), target
+
+
+@pytest.mark.parametrize('page', markdown_pages(), ids=lambda p: str(p.relative_to(REPO_ROOT)))
+def test_relative_links_resolve(page: Path):
+    missing = []
+    for target in LINK.findall(page.read_text(encoding='utf-8')):
+        if re.match(r'^[a-z][a-z0-9+.-]*:', target) or target.startswith('#'):
+            continue
+        path = target.split('#', 1)[0]
+        if not (page.parent / path).exists():
+            missing.append(target)
+    assert missing == []
+
+
+def test_no_development_diary_in_the_tree():
+    pattern = re.compile('|'.join(DIARY), re.IGNORECASE)
+    found = []
+    for path in tracked_files():
+        relative = path.relative_to(REPO_ROOT).as_posix()
+        if relative in EXEMPT:
+            continue
+        text = text_of(path)
+        for number, line in enumerate((text or '').splitlines(), 1):
+            if pattern.search(line):
+                found.append(f'{relative}:{number}: {line.strip()}')
+    assert found == []
+
+
+def test_the_diary_pattern_finds_what_it_should():
+    pattern = re.compile('|'.join(DIARY), re.IGNORECASE)
+    for line in ('measured in session 6', 'sessions 4-6', 'see design.md', 'issue 5 asks',
+                 'on this VM', 'the CI VM', 'the hypervisor paused it'):
+        assert pattern.search(line), line
+    for line in ('start_new_session=True', "@pytest.fixture(scope='session')",
+                 'runner.session.Session', 'a virtual machine'):
+        assert not pattern.search(line), line
