@@ -12,7 +12,7 @@ meanwhile: which other tasks ran and for how long, how long interrupts took, and
 nothing at all was traced. A stall in which the guest ran nothing else and the loop's own
 wake-up still waited is time the virtual CPU did not run (the host's), which no
 software in the guest can remove. Writes bench/results/bench_platform.json and a figure
-of the periods over the run (bench_platform.png; README: doc/figures/platform_periods.png).
+of the periods over the run (bench_platform.png; doc/benchmarks.md shows one).
 
     sudo .venv/bin/python bench/bench_platform.py [--duration 300] [--stall 5]
 """

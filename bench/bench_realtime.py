@@ -19,7 +19,7 @@ The times come from the controller itself: an observer node at normal scheduling
 behind the real-time nodes and measure its own delays.
 Targets: p99 period error <= 100 us, p99 latency <= 1 ms, no tick > 5 ms late.
 Writes bench/results/bench_realtime.json and a figure of the three distributions
-(bench_realtime.png; README shows one as doc/figures/realtime_ticks.png). With ``--trace``
+(bench_realtime.png; doc/realtime.md shows one). With ``--trace``
 (root) the scheduler is traced during the run, and for each tick more than 5 ms late it
 prints how many events the CPUs logged in that period (and in as long before), the
 longest stretch with no event on any CPU, and the task that stayed current longest on

@@ -3,7 +3,7 @@
 """
 Finite-time bounds against section 4 of the paper, eqs. (41)-(49).
 
-Finding (also in the README): eq. (42) gives k2 = 0.134 for s(0) = 0.491, not the
+Finding (also in doc/paper.md): eq. (42) gives k2 = 0.134 for s(0) = 0.491, not the
 printed 0.11 of eq. (48). The printed value is what (42) gives with |s(0)| in place of
 |s(0)|^(1 - gamma_r); with that k2, rho = 0.140 and ts <= 4.34 s match (48)-(49), and
 tr <= 1.18 s (printed 1.19, 0.01 s higher; 4.34 - 3.16 = 1.18 shows the printed ts was

@@ -54,7 +54,7 @@ def node_profile(environ: MutableMapping[str, str]) -> str | None:
     return (f'Fast DDS may carry this node\'s data over shared memory ({PROFILE_VARIABLE}='
             f'{profile or "unset"}, {RANGE_VARIABLE}={environ.get(RANGE_VARIABLE, "unset")}): '
             'a peer killed while it holds a shared-memory port lock blocks a publish for '
-            f'1 s. On one host, {FASTDDS_PROFILE} avoids it (README, Safety).')
+            f'1 s. On one host, {FASTDDS_PROFILE} avoids it (doc/safety.md).')
 
 
 RT_PRIORITY_VARIABLE = 'ORTHOSIS_RT_PRIORITY'
