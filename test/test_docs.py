@@ -1,15 +1,17 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The documentation stays a user guide: short, linked, about the product.
+The documentation stays a user guide: short, linked, current, about the product.
 
 The README has at most 200 lines and lists every console script of setup.py; every
-relative link in the README, doc/ and msg_docs/ resolves; no tracked file but the changelog
-tells how the package was developed or refers to notes outside the repository.
+relative link in the README, doc/ and msg_docs/ resolves, and so does every repository path
+and every dotted Python name they give in backticks; no tracked file but the changelog tells
+how the package was developed or refers to notes outside the repository.
 """
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 import re
 import subprocess
@@ -29,6 +31,10 @@ DIARY = [
 """Development diary and one machine's story."""
 
 LINK = re.compile(r'!?\[[^\]]*\]\(([^)\s]+)\)')
+CODE_PATH = re.compile(r'^(orthosis_ntsm|orthosis_sim|bench|test|config|launch|msg_docs|doc)/')
+PYTHON_NAME = re.compile(r'^(orthosis_ntsm|orthosis_sim)(\.\w+)+$')
+GENERATED = ('bench/results',)
+"""Paths the docs name that only a run creates (git-ignored)."""
 SKIPPED_DIRS = {'.git', '.venv', 'build', 'install', 'log', 'demo_out', '__pycache__',
                 '.pytest_cache', 'results'}
 
@@ -91,6 +97,39 @@ def test_relative_links_resolve(page: Path):
         path = target.split('#', 1)[0]
         if not (page.parent / path).exists():
             missing.append(target)
+    assert missing == []
+
+
+def ticked(page: Path) -> list[str]:
+    """Return the page's code spans without spaces (names, paths)."""
+    return re.findall(r'`([^`\s]+)`', page.read_text(encoding='utf-8'))
+
+
+def resolves(name: str) -> bool:
+    """Tell whether a dotted name is a module or an attribute path inside one."""
+    parts = name.split('.')
+    for split in range(len(parts), 0, -1):
+        try:
+            target = importlib.import_module('.'.join(parts[:split]))
+        except ImportError:
+            continue
+        for attribute in parts[split:]:
+            if not hasattr(target, attribute):
+                return False
+            target = getattr(target, attribute)
+        return True
+    return False
+
+
+@pytest.mark.parametrize('page', markdown_pages(), ids=lambda p: str(p.relative_to(REPO_ROOT)))
+def test_named_code_exists(page: Path):
+    missing = []
+    for name in ticked(page):
+        if CODE_PATH.match(name) and not name.startswith(GENERATED):
+            if not list(REPO_ROOT.glob(name.rstrip('/'))):
+                missing.append(name)
+        elif PYTHON_NAME.match(name) and not resolves(name):
+            missing.append(name)
     assert missing == []
 
 
