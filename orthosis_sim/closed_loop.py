@@ -18,8 +18,10 @@ from orthosis_ntsm.core.reference import SampledReference, SinusoidReference
 from orthosis_sim.scenario import load_scenario, Scenario
 from orthosis_sim.world import SimCore
 
-SERIES = ('t', 'theta', 'theta_dot', 'position', 'theta_d', 'theta_d_dot', 'theta_d_ddot',
-          'e', 'e_dot', 's', 'u', 'u_raw', 'saturated', 'tau_human')
+SERIES = ('t', 'theta', 'theta_dot', 'position', 'velocity', 'theta_d', 'theta_d_dot',
+          'theta_d_ddot', 'e', 'e_dot', 's', 'u', 'u_raw', 'saturated', 'tau_human')
+COLUMNS = ('t', 'theta', 'theta_dot', 'position', 'velocity', 'theta_d', 'theta_d_dot',
+           'theta_d_ddot', 'u', 'u_raw', 'saturated', 'tau_human')
 
 
 @dataclass
@@ -27,9 +29,11 @@ class SimResult:
     """
     Time series of one run (one row per control period) and what produced them.
 
-    ``position`` is the encoder reading the controller saw; ``e`` and ``e_dot`` are the
-    errors of that reading, as a scorer computes them from ``joint_states``; ``s`` is
+    ``position`` is the encoder reading the controller saw and ``velocity`` the velocity
+    its law used (estimated, or the drive's when told so); ``e`` = theta_d - position and
+    ``e_dot`` = theta_d_dot - velocity are the errors the controller sees; ``s`` is
     eq. (15) of those errors with the run's (or the paper's) alpha_s and gamma_s.
+    ``theta`` and ``theta_dot`` are the plant's true state, for reference only.
     """
 
     scenario: Scenario
@@ -45,13 +49,20 @@ class SimResult:
         raise AttributeError(name)
 
     def metrics(self) -> dict:
-        """Return the scores of :func:`orthosis_ntsm.core.metrics.tracking_metrics` and bounds."""
+        """
+        Return the scores of :func:`orthosis_ntsm.core.metrics.tracking_metrics` and bounds.
+
+        The bounds take the plant's true initial errors (eq. 47), the scores the
+        controller's view, and ``sensing`` says what the controller was given.
+        """
         scores = tracking_metrics(self.t, self.e, self.u,
                                   s=self.s if self.law == 'ntsm' else None,
                                   windows=self.scenario.windows)
-        bounds = finite_time_bounds(float(self.e[0]), float(self.e_dot[0]),
+        bounds = finite_time_bounds(float(self.theta_d[0] - self.theta[0]),
+                                    float(self.theta_d_dot[0] - self.theta_dot[0]),
                                     surface_gains(self.gains))
         scores.update(bounds.as_dict())
+        scores['sensing'] = self.scenario.sensing()
         return scores
 
 
@@ -59,6 +70,21 @@ def surface_gains(gains: Mapping[str, float]) -> dict[str, float]:
     """Return the NTSM gains in ``gains`` (the paper's for the rest)."""
     names = {spec.name for spec in NTSM_PARAMS}
     return validated(NTSM_PARAMS, {k: v for k, v in gains.items() if k in names})
+
+
+def run_settings(scenario: Scenario,
+                 settings: Mapping[str, object] | None = None) -> dict[str, object]:
+    """
+    Return the controller settings a scenario runs with, ``settings`` on top.
+
+    With ideal sensing the controller takes the (exact) velocity of the sample instead
+    of its estimate: that and the sensor are the whole reference case.
+    """
+    base: dict[str, object] = {'current_limit': scenario.current_limit,
+                               'filter_cutoff_hz': scenario.filter_cutoff_hz}
+    if scenario.encoder.ideal:
+        base['estimate_velocity'] = False
+    return {**base, **(settings or {})}
 
 
 def reference_of(scenario: Scenario) -> SinusoidReference:
@@ -69,42 +95,44 @@ def reference_of(scenario: Scenario) -> SinusoidReference:
 def simulate(scenario: Scenario | str, law: str = 'ntsm',
              gains: Mapping[str, float] | None = None, duration: float | None = None,
              settings: Mapping[str, object] | None = None,
-             reference_rate_hz: float | None = None) -> SimResult:
+             reference_rate_hz: float | None = None,
+             ideal_sensing: bool = False) -> SimResult:
     """
     Run ``law`` on ``scenario`` for ``duration`` s (default: the scenario's) and return it.
 
-    Each period: read the encoder, sample the reference at t_k, run the controller
-    (filter + law + limit), then advance the plant one period with that current held.
-    ``reference_rate_hz`` models a trajectory publisher slower than the loop (the
+    Each period: read the sensor, sample the reference at t_k, run the controller
+    (filter + velocity + law + limit), then advance the plant one period with that current
+    held. ``reference_rate_hz`` models a trajectory publisher slower than the loop (the
     controller carries the newest setpoint to t_k); default: the exact reference at t_k.
+    ``ideal_sensing`` gives the controller the exact state (see :func:`run_settings`).
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
+    if ideal_sensing:
+        scenario = scenario.with_ideal_sensing()
     gains = dict(gains or {})
-    controller = Controller(law, gains, {'current_limit': scenario.current_limit,
-                                         'filter_cutoff_hz': scenario.filter_cutoff_hz,
-                                         **(settings or {})}, dt=scenario.control_period)
+    controller = Controller(law, gains, run_settings(scenario, settings),
+                            dt=scenario.control_period)
     reference = reference_of(scenario)
     if reference_rate_hz is not None:
         reference = SampledReference(reference, 1.0 / reference_rate_hz)
     core = SimCore(scenario)
     dt = scenario.control_period
     n = int(round((scenario.duration if duration is None else duration) / dt))
-    rows = np.empty((n, 11))
+    rows = np.empty((n, len(COLUMNS)))
     step, sample = controller.step, reference.sample
     for k in range(n):
         t = k * dt
-        position = core.measured_position()
-        theta_dot = core.theta_dot
+        position, velocity = core.reading
         theta_d, theta_d_dot, theta_d_ddot = sample(t)
-        out = step(position, theta_dot, theta_d, theta_d_dot, theta_d_ddot, dt)
-        rows[k] = (t, core.theta, theta_dot, position, theta_d, theta_d_dot, theta_d_ddot,
-                   out.u, out.u_raw, out.saturated, core.tau_human)
+        out = step(position, velocity, theta_d, theta_d_dot, theta_d_ddot, dt)
+        rows[k] = (t, core.theta, core.theta_dot, position, theta_d_dot - out.e_dot,
+                   theta_d, theta_d_dot, theta_d_ddot, out.u, out.u_raw, out.saturated,
+                   core.tau_human)
         core.step(out.u, k + 1)
-    cols = dict(zip(('t', 'theta', 'theta_dot', 'position', 'theta_d', 'theta_d_dot',
-                     'theta_d_ddot', 'u', 'u_raw', 'saturated', 'tau_human'), rows.T))
+    cols = dict(zip(COLUMNS, rows.T))
     cols['e'] = cols['theta_d'] - cols['position']
-    cols['e_dot'] = cols['theta_d_dot'] - cols['theta_dot']
+    cols['e_dot'] = cols['theta_d_dot'] - cols['velocity']
     g = surface_gains(gains)
     cols['s'] = sliding_variable(cols['e'], cols['e_dot'], g['alpha_s'], g['gamma_s'])
     return SimResult(scenario, law, dict(controller.law.gains),

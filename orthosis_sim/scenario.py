@@ -14,7 +14,7 @@ and the field.
 from __future__ import annotations
 
 import ast
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 import math
 import operator
 import os
@@ -28,7 +28,8 @@ from orthosis_ntsm.errors import OrthosisError, ScenarioError
 from orthosis_ntsm.core.reference import SinusoidReference
 from orthosis_sim.human import EffortWindow, HumanTorque
 from orthosis_sim.plant import Plant, PlantParams, RANGE_OF_MOTION
-from orthosis_sim.sensor import DEFAULT_COUNTS_PER_REV, Encoder
+from orthosis_sim.sensor import (DEFAULT_COUNTS_PER_REV, DEFAULT_PLACEMENT,
+                                 DEFAULT_VELOCITY_WINDOW, Sensor, SensorConfig)
 from orthosis_sim.subjects import (get_subject, Orthosis, plant_params, riener_edrich_knee,
                                    SUBJECTS, with_overrides)
 
@@ -45,15 +46,6 @@ TOP_KEYS = ('name', 'description', 'subject', 'duration', 'control_period', 'sub
 
 
 @dataclass(frozen=True)
-class EncoderConfig:
-    """Encoder settings of a scenario (see ``orthosis_sim.sensor.Encoder``)."""
-
-    counts_per_rev: int = DEFAULT_COUNTS_PER_REV
-    noise_std: float = 0.0
-    seed: int = 0
-
-
-@dataclass(frozen=True)
 class Scenario:
     """One simulated experiment, as loaded from a scenario file."""
 
@@ -66,7 +58,7 @@ class Scenario:
     reference: dict[str, float]
     """SinusoidReference keyword arguments: mean, amplitude, frequency, smooth_start."""
     human: HumanTorque
-    encoder: EncoderConfig
+    encoder: SensorConfig
     current_limit: float
     filter_cutoff_hz: float
     windows: tuple[tuple[float, float, str], ...]
@@ -88,9 +80,17 @@ class Scenario:
         """Return a Plant with this scenario's parameters and sub-steps."""
         return Plant(self.plant, substeps=self.substeps)
 
-    def make_encoder(self) -> Encoder:
-        """Return a fresh Encoder with this scenario's settings."""
-        return Encoder(self.encoder.counts_per_rev, self.encoder.noise_std, self.encoder.seed)
+    def make_sensor(self) -> Sensor:
+        """Return a fresh Sensor (encoder + drive velocity) with this scenario's settings."""
+        return Sensor(self.encoder, self.orthosis.gear_ratio, self.control_period)
+
+    def sensing(self) -> dict:
+        """Return a JSON-ready description of the sensing this scenario runs with."""
+        return self.encoder.describe(self.orthosis.gear_ratio)
+
+    def with_ideal_sensing(self) -> 'Scenario':
+        """Return this scenario with the exact state as the sensor (the reference case)."""
+        return replace(self, encoder=replace(self.encoder, ideal=True))
 
 
 def search_dirs() -> list[Path]:
@@ -354,11 +354,26 @@ class _Parser:
             noise_period=self.number(noise.get('period', 1.0e-3), 'human.noise.period', 0.0,
                                      low_open=True))
 
-    def encoder(self, value: Any, seed: int) -> EncoderConfig:
-        """Return the encoder settings."""
-        items = self.mapping(value, 'encoder', ('counts_per_rev', 'noise_std', 'seed'))
-        return EncoderConfig(
-            counts_per_rev=self.integer(items.get('counts_per_rev', DEFAULT_COUNTS_PER_REV),
-                                        'encoder.counts_per_rev'),
-            noise_std=self.number(items.get('noise_std', 0.0), 'encoder.noise_std', 0.0),
-            seed=self.integer(items.get('seed', seed + 1), 'encoder.seed'))
+    def encoder(self, value: Any, seed: int) -> SensorConfig:
+        """Return the sensor settings (encoder and the drive's velocity)."""
+        keys = ('placement', 'counts_per_rev', 'noise_std', 'seed', 'driver_velocity',
+                'velocity_window')
+        items = self.mapping(value, 'encoder', keys)
+        for key in ('placement', 'driver_velocity'):
+            if key in items and not isinstance(items[key], str):
+                raise self.fail(f'encoder.{key}', f'must be a string, got {items[key]!r}')
+        try:
+            return SensorConfig(
+                placement=items.get('placement', DEFAULT_PLACEMENT),
+                counts_per_rev=self.integer(items.get('counts_per_rev', DEFAULT_COUNTS_PER_REV),
+                                            'encoder.counts_per_rev'),
+                noise_std=self.number(items.get('noise_std', 0.0), 'encoder.noise_std', 0.0),
+                seed=self.integer(items.get('seed', seed + 1), 'encoder.seed'),
+                driver_velocity=items.get('driver_velocity', 'difference'),
+                velocity_window=self.integer(
+                    items.get('velocity_window', DEFAULT_VELOCITY_WINDOW),
+                    'encoder.velocity_window', 1))
+        except OrthosisError as exc:
+            if isinstance(exc, ScenarioError):
+                raise
+            raise self.fail('encoder', str(exc)) from None

@@ -1,66 +1,144 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Incremental encoder on the knee axis: quantisation and optional seeded noise.
+What a real knee drive reports: an incremental encoder count and the drive's velocity.
 
-The paper says only "incremental encoder" (section 4). The default, 8192 counts per
-revolution, assumes a 2048-line encoder read in quadrature (x4) on the knee axis: a
-resolution of 0.77 mrad (0.044 deg). The counter is zeroed at full extension, theta = 0,
-and the reading is the count times the resolution (floor, as a counter does). Noise, when
-enabled, jitters the shaft angle before quantisation, so the count dithers between
-neighbours the way a vibrating or electrically noisy encoder does.
+The paper says only "incremental encoder" (section 4). Geared knee orthoses usually read
+the encoder on the motor shaft, so one motor turn of ``counts_per_rev`` counts is
+``gear_ratio`` times finer at the knee; ``placement: joint`` puts it on the knee axis.
+The counter is zeroed at full extension, theta = 0, and the reading is the count times
+the resolution (floor, as a counter does). Noise, when enabled, jitters the angle at the
+knee before quantisation, so the count dithers between neighbours.
+
+The drive's velocity is what servo drives compute from the same counter (the "M method"):
+the count difference over the last ``velocity_window`` samples divided by their time,
+or none at all. ``ideal`` hands out the true state instead: the named reference case.
+
+The functions work on floats and on numpy arrays alike.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 import random
+from typing import NamedTuple
+
+import numpy as np
 
 from orthosis_ntsm.errors import ParameterError
 
-DEFAULT_COUNTS_PER_REV = 8192
-"""2048 lines x 4 (quadrature decoding)."""
+PLACEMENTS = ('motor', 'joint')
+DRIVER_VELOCITIES = ('difference', 'none')
+DEFAULT_PLACEMENT = 'motor'
+DEFAULT_COUNTS_PER_REV = 2048
+"""Counts per encoder turn: a 512-line encoder read in quadrature (x4)."""
+DEFAULT_VELOCITY_WINDOW = 4
+"""Samples the drive's count difference spans (4 ms at 1 kHz)."""
 
 
-class Encoder:
-    """Quantise (and optionally jitter) the true knee angle, one sample per call."""
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor settings of a scenario; ``ideal`` passes the true state through."""
 
-    def __init__(self, counts_per_rev: int = DEFAULT_COUNTS_PER_REV, noise_std: float = 0.0,
-                 seed: int = 0) -> None:
-        if isinstance(counts_per_rev, bool) or not isinstance(counts_per_rev, int) \
-                or counts_per_rev < 0:
-            raise ParameterError(f'encoder parameter \'counts_per_rev\' = {counts_per_rev!r} '
-                                 'must be an integer >= 0 (0 = no quantisation)')
-        if isinstance(noise_std, bool) or not isinstance(noise_std, (int, float)) \
-                or not math.isfinite(noise_std) or noise_std < 0.0:
-            raise ParameterError(f'encoder parameter \'noise_std\' = {noise_std!r} must be a '
-                                 'finite number >= 0 [rad]')
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ParameterError(f'encoder parameter \'seed\' = {seed!r} must be an integer '
-                                 '>= 0')
-        self.counts_per_rev = counts_per_rev
-        self.noise_std = float(noise_std)
-        self.seed = seed
-        self.resolution = 2.0 * math.pi / counts_per_rev if counts_per_rev else 0.0
-        """Angle of one count [rad]; 0 when quantisation is off."""
-        self._rng = random.Random(seed)
+    placement: str = DEFAULT_PLACEMENT
+    counts_per_rev: int = DEFAULT_COUNTS_PER_REV
+    noise_std: float = 0.0
+    """Standard deviation of the angle jitter at the knee [rad]."""
+    seed: int = 0
+    driver_velocity: str = 'difference'
+    velocity_window: int = DEFAULT_VELOCITY_WINDOW
+    ideal: bool = False
+
+    def __post_init__(self) -> None:
+        """Refuse a setting no sensor has, naming it."""
+        def fail(name: str, why: str) -> ParameterError:
+            return ParameterError(f'encoder parameter {name!r} = {getattr(self, name)!r} '
+                                  f'{why}')
+        if self.placement not in PLACEMENTS:
+            raise fail('placement', 'must be one of ' + ', '.join(PLACEMENTS))
+        if self.driver_velocity not in DRIVER_VELOCITIES:
+            raise fail('driver_velocity', 'must be one of ' + ', '.join(DRIVER_VELOCITIES))
+        for name, low in (('counts_per_rev', 0), ('seed', 0), ('velocity_window', 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise fail(name, f'must be an integer >= {low}')
+        noise = self.noise_std
+        if isinstance(noise, bool) or not isinstance(noise, (int, float)) \
+                or not math.isfinite(noise) or noise < 0.0:
+            raise fail('noise_std', 'must be a finite number >= 0 [rad]')
+
+    def counts_per_joint_rev(self, gear_ratio: float) -> float:
+        """Return the counts per knee turn: through the gear for a motor-side encoder."""
+        return self.counts_per_rev * (gear_ratio if self.placement == 'motor' else 1.0)
+
+    def resolution(self, gear_ratio: float) -> float:
+        """Return the knee angle of one count [rad]; 0 without quantisation."""
+        counts = self.counts_per_joint_rev(gear_ratio)
+        return 2.0 * math.pi / counts if counts else 0.0
+
+    def describe(self, gear_ratio: float) -> dict:
+        """Return a JSON-ready description of the sensing (for outputs and manifests)."""
+        if self.ideal:
+            return {'sensing': 'ideal', 'position': 'exact', 'velocity': 'exact'}
+        return {'sensing': 'encoder', 'placement': self.placement,
+                'counts_per_rev': self.counts_per_rev, 'gear_ratio': float(gear_ratio),
+                'resolution_rad': self.resolution(gear_ratio), 'noise_std': self.noise_std,
+                'driver_velocity': self.driver_velocity,
+                'velocity_window': self.velocity_window}
+
+
+def quantize(theta, resolution: float):
+    """Return the counter reading of ``theta`` [rad]: floor to a count; 0 passes through."""
+    if not resolution:
+        return theta
+    return np.floor(np.divide(theta, resolution)) * resolution
+
+
+def window_velocity(positions, period: float):
+    """Return the drive's velocity from the oldest to the newest of ``positions`` [rad/s]."""
+    if len(positions) < 2:
+        return 0.0 * positions[-1]
+    return (positions[-1] - positions[0]) / ((len(positions) - 1) * period)
+
+
+class Reading(NamedTuple):
+    """One sample of the sensor: the angle and the drive's velocity (None: none)."""
+
+    position: float
+    velocity: float | None
+
+
+class Sensor:
+    """Encoder + drive velocity of one knee, sampled once per control period."""
+
+    def __init__(self, config: SensorConfig, gear_ratio: float, period: float) -> None:
+        if not (math.isfinite(period) and period > 0.0):
+            raise ParameterError(f'sensor period = {period!r} s must be > 0')
+        self.config = config
+        self.period = float(period)
+        self.resolution = config.resolution(gear_ratio)
+        """Knee angle of one count [rad]; 0 when quantisation is off."""
+        self.reset()
 
     def reset(self) -> None:
-        """Restart the noise sequence from the seed."""
-        self._rng = random.Random(self.seed)
+        """Restart the noise sequence from the seed and forget the velocity window."""
+        self._rng = random.Random(self.config.seed)
+        self._positions: list[float] = []
 
-    def counts(self, theta: float) -> int:
-        """Return the counter value for a (noise-free) angle ``theta`` [rad]."""
-        if not self.counts_per_rev:
-            raise ParameterError('encoder with counts_per_rev = 0 has no counter')
-        return math.floor(theta / self.resolution)
-
-    def measure(self, theta: float) -> float:
-        """Return the measured angle [rad] for the true angle ``theta`` [rad]."""
-        if not math.isfinite(theta):
-            raise ParameterError(f'encoder input \'theta\' = {theta!r} must be finite')
-        if self.noise_std:
-            theta += self._rng.gauss(0.0, self.noise_std)
-        if not self.counts_per_rev:
-            return theta
-        return math.floor(theta / self.resolution) * self.resolution
+    def read(self, theta: float, theta_dot: float) -> Reading:
+        """Return the reading of the true state (``theta`` [rad], ``theta_dot`` [rad/s])."""
+        if not (math.isfinite(theta) and math.isfinite(theta_dot)):
+            raise ParameterError(f'sensor input (theta, theta_dot) = ({theta!r}, '
+                                 f'{theta_dot!r}) must be finite')
+        config = self.config
+        if config.ideal:
+            return Reading(float(theta), float(theta_dot))
+        if config.noise_std:
+            theta += self._rng.gauss(0.0, config.noise_std)
+        position = float(quantize(theta, self.resolution))
+        if config.driver_velocity == 'none':
+            return Reading(position, None)
+        self._positions.append(position)
+        del self._positions[:-(config.velocity_window + 1)]
+        return Reading(position, float(window_velocity(self._positions, self.period)))

@@ -14,7 +14,7 @@ from orthosis_sim.scenario import load_scenario, Scenario
 
 class SimCore:
     """
-    Plant, human-torque script and encoder of one scenario, stepped with a held current.
+    Plant, human-torque script and sensor of one scenario, stepped with a held current.
 
     The human torque is sampled at the state at the start of each period and held over
     it, like the command (zero-order hold).
@@ -26,12 +26,14 @@ class SimCore:
         self.period = float(scenario.control_period)
         self.plant = scenario.make_plant()
         self.human = scenario.human
-        self.encoder = scenario.make_encoder()
+        self.sensor = scenario.make_sensor()
         self.torque_constant = scenario.plant.torque_constant
         self.theta = float(scenario.initial_theta)
         self.theta_dot = float(scenario.initial_theta_dot)
         self.t = 0.0
         self.tau_human = self._sample_human()
+        self.reading = self.sensor.read(self.theta, self.theta_dot)
+        """What the drive reports of the current state (sampled once per period)."""
 
     @classmethod
     def from_scenario(cls, name_or_path: str) -> 'SimCore':
@@ -52,8 +54,13 @@ class SimCore:
             self.theta, self.theta_dot, current, self.tau_human, self.period)
         self.t = steps * self.period
         self.tau_human = self._sample_human()
+        self.reading = self.sensor.read(self.theta, self.theta_dot)
         return self.torque_constant * current
 
     def measured_position(self) -> float:
         """Return the encoder reading of the current angle [rad]."""
-        return float(self.encoder.measure(self.theta))
+        return self.reading.position
+
+    def driver_velocity(self) -> float | None:
+        """Return the drive's velocity of the current state [rad/s]; None if it has none."""
+        return self.reading.velocity

@@ -20,9 +20,12 @@ def comparison():
 
 
 def test_dummy_starts_at_eq_47(dummy):
-    # eq. (47): e(0) = -0.13 rad, de(0) = 0.35 rad/s (one encoder count = 0.77 mrad)
-    assert dummy.e[0] == pytest.approx(-0.13, abs=1e-3)
-    assert dummy.e_dot[0] == pytest.approx(0.35, abs=1e-9)
+    # eq. (47): e(0) = -0.13 rad, de(0) = 0.35 rad/s for the plant's true state; the
+    # controller sees the angle to one count (24 urad) and starts its estimate from rest.
+    assert dummy.theta_d[0] - dummy.theta[0] == pytest.approx(-0.13, abs=1e-12)
+    assert dummy.theta_d_dot[0] - dummy.theta_dot[0] == pytest.approx(0.35, abs=1e-12)
+    assert dummy.e[0] == pytest.approx(-0.13, abs=3e-5)
+    assert dummy.velocity[0] == 0.0
 
 
 def test_dummy_reaching_and_settling_are_within_the_bounds(dummy):
@@ -77,5 +80,7 @@ def test_a_100_hz_reference_costs_the_scores_under_a_thousandth(dummy):
     assert not np.array_equal(sampled.u, dummy.u)
     exact, ours = dummy.metrics(), sampled.metrics()
     for name in ('max_error', 'rms_error', 'rms_error_after_transient', 'rms_current',
-                 'chattering', 'reach_time', 'settle_time'):
+                 'reach_time', 'settle_time'):
         assert ours[name] == pytest.approx(exact[name], rel=1e-3), name
+    # About 2 A/s: count flips then weigh a few percent; 5 % of it is 0.1 A/s.
+    assert ours['chattering'] == pytest.approx(exact['chattering'], rel=0.05)

@@ -1,13 +1,13 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""Tests of the angle low-pass and the velocity estimate."""
+"""Tests of the angle low-pass."""
 
 import math
 
 import pytest
 
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.core.filters import LowPassFilter, VelocityEstimator
+from orthosis_ntsm.core.filters import LowPassFilter
 
 
 def test_first_sample_initialises_the_output():
@@ -34,13 +34,6 @@ def test_non_finite_sample_leaves_state_untouched():
     f.update(1.0)
     assert math.isnan(f.update(float('nan')))
     assert f.update(1.0) == 1.0
-
-
-def test_velocity_of_a_ramp_converges_to_its_slope():
-    v = VelocityEstimator(50.0, dt=1e-3)
-    for k in range(500):
-        est = v.update(0.5 * k * 1e-3, 1e-3)
-    assert est == pytest.approx(0.5, rel=1e-6)
 
 
 def test_negative_cutoff_is_refused_by_name():

@@ -35,7 +35,8 @@ def test_if_a_shipped_scenario_loads_then_expect_20s_inside_the_range(name):
                                   'frequency': 1.0, 'smooth_start': 0.0}  # section 4
     plant = scenario.make_plant()
     assert plant.substeps == scenario.substeps
-    assert scenario.make_encoder().counts_per_rev == scenario.encoder.counts_per_rev
+    assert scenario.make_sensor().resolution == scenario.encoder.resolution(
+        scenario.orthosis.gear_ratio)
 
 
 @pytest.mark.parametrize('name', SHIPPED)

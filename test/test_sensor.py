@@ -1,48 +1,86 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""Incremental encoder: quantisation and seeded noise."""
+"""The sensor model: encoder placement and resolution, seeded noise, the drive's velocity."""
 
 import math
 
+import numpy as np
 import pytest
 
 from orthosis_ntsm.errors import ParameterError
-from orthosis_sim.sensor import Encoder
+from orthosis_sim.sensor import quantize, Sensor, SensorConfig
+
+PERIOD = 1e-3
+GEAR = 130.0
+
+
+def sensor(**kwargs) -> Sensor:
+    return Sensor(SensorConfig(**kwargs), GEAR, PERIOD)
+
+
+def test_if_on_the_motor_then_expect_counts_per_turn_times_the_gear_at_the_knee():
+    assert sensor(placement='motor', counts_per_rev=2048).resolution == pytest.approx(
+        2.0 * math.pi / (2048 * 130))
+    assert sensor(placement='joint', counts_per_rev=8192).resolution == pytest.approx(
+        2.0 * math.pi / 8192)
 
 
 def test_if_quantised_then_expect_whole_counts_below_the_true_angle():
-    encoder = Encoder()  # 2048 lines x 4
-    q = 2.0 * math.pi / 8192
-    assert encoder.resolution == pytest.approx(q)
+    s = sensor(placement='joint', counts_per_rev=8192)
+    q = s.resolution
     for k in range(1000):
         theta = 0.002094 * k + 1e-5
-        measured = encoder.measure(theta)
+        measured = s.read(theta, 0.0).position
         assert 0.0 <= theta - measured < q
         assert measured / q == pytest.approx(round(measured / q), abs=1e-6)
 
 
-def test_if_counts_are_configured_then_expect_that_resolution():
-    encoder = Encoder(counts_per_rev=1000)
-    assert encoder.measure(0.0070) == pytest.approx(math.floor(0.0070 / (2 * math.pi / 1000))
-                                                    * 2 * math.pi / 1000)
-    assert encoder.counts(2 * math.pi / 1000 * 3.5) == 3
-    assert Encoder(counts_per_rev=0).measure(0.123456) == 0.123456
+def test_if_quantize_gets_an_array_then_expect_the_same_as_element_by_element():
+    q = 2.0 * math.pi / 8192
+    theta = np.linspace(0.0, 2.0, 777)
+    assert np.array_equal(quantize(theta, q), [quantize(float(x), q) for x in theta])
+    assert quantize(0.123456, 0.0) == 0.123456
+
+
+def test_if_the_drive_differences_counts_then_expect_the_window_mean_velocity():
+    s = sensor(placement='joint', counts_per_rev=0, velocity_window=4)
+    readings = [s.read(0.3 * k * PERIOD + 0.5 * (k * PERIOD) ** 2, 0.0) for k in range(10)]
+    assert readings[0].velocity == 0.0
+    assert readings[1].velocity == pytest.approx(0.3 + 0.5 * PERIOD)
+    # Over 4 samples the difference is the velocity at the middle of the window.
+    assert readings[9].velocity == pytest.approx(0.3 + 1.0 * 7 * PERIOD)
+
+
+def test_if_quantised_the_drive_velocity_moves_in_whole_counts_per_window():
+    s = sensor(placement='joint', counts_per_rev=8192, velocity_window=4)
+    step = s.resolution / (4 * PERIOD)
+    velocities = [s.read(0.4 + 0.1 * k * PERIOD, 0.1).velocity for k in range(2000)][4:]
+    assert set(np.round(np.array(velocities) / step)) <= {0.0, 1.0, 2.0, 3.0}
+    assert np.mean(velocities) == pytest.approx(0.1, rel=0.01)
+
+
+def test_if_the_drive_publishes_no_velocity_then_expect_none():
+    assert sensor(driver_velocity='none').read(0.5, 1.0).velocity is None
+
+
+def test_if_ideal_then_expect_the_true_state():
+    assert sensor(ideal=True).read(0.5123456789, -0.25) == (0.5123456789, -0.25)
 
 
 def test_if_noise_is_seeded_then_expect_the_same_sequence_after_reset():
-    encoder = Encoder(counts_per_rev=0, noise_std=1e-3, seed=4)
-    first = [encoder.measure(1.0) for _ in range(5000)]
-    encoder.reset()
-    assert [encoder.measure(1.0) for _ in range(5000)] == first
-    assert [Encoder(0, 1e-3, 5).measure(1.0) for _ in range(3)] != first[:3]
-    mean = sum(first) / len(first)
-    std = math.sqrt(sum((x - mean) ** 2 for x in first) / len(first))
-    assert mean == pytest.approx(1.0, abs=1e-4) and std == pytest.approx(1e-3, rel=0.05)
+    s = sensor(counts_per_rev=0, noise_std=1e-3, seed=4)
+    first = [s.read(1.0, 0.0).position for _ in range(5000)]
+    s.reset()
+    assert [s.read(1.0, 0.0).position for _ in range(5000)] == first
+    other = sensor(counts_per_rev=0, noise_std=1e-3, seed=5)
+    assert [other.read(1.0, 0.0).position for _ in range(3)] != first[:3]
+    assert np.mean(first) == pytest.approx(1.0, abs=1e-4)
+    assert np.std(first) == pytest.approx(1e-3, rel=0.05)
 
 
 def test_if_noise_is_off_then_expect_a_pure_function():
-    encoder = Encoder()
-    assert [encoder.measure(0.5) for _ in range(10)] == [encoder.measure(0.5)] * 10
+    s = sensor()
+    assert [s.read(0.5, 0.0).position for _ in range(10)] == [s.read(0.5, 0.0).position] * 10
 
 
 @pytest.mark.parametrize('kwargs, field', [
@@ -50,12 +88,15 @@ def test_if_noise_is_off_then_expect_a_pure_function():
     ({'counts_per_rev': 10.5}, 'counts_per_rev'),
     ({'noise_std': -1.0}, 'noise_std'),
     ({'seed': -3}, 'seed'),
+    ({'placement': 'hip'}, 'placement'),
+    ({'driver_velocity': 'oracle'}, 'driver_velocity'),
+    ({'velocity_window': 0}, 'velocity_window'),
 ])
 def test_if_a_setting_is_bad_then_expect_an_error_naming_it(kwargs, field):
     with pytest.raises(ParameterError, match=field):
-        Encoder(**kwargs)
+        SensorConfig(**kwargs)
 
 
 def test_if_the_angle_is_not_finite_then_expect_an_error():
     with pytest.raises(ParameterError, match='theta'):
-        Encoder().measure(math.nan)
+        sensor().read(math.nan, 0.0)

@@ -20,8 +20,14 @@ passive_knee:
   ankle_dorsiflexion: 0.0
   damping: 0.2
 human: {}
+# A 512-line (2048-count) incremental encoder on the motor shaft, read through the 130:1
+# reducer, and a drive that reports velocity as the count difference over 4 ms
+# (doc/sensing.md says why this is the default and what else a scenario can state).
 encoder:
-  counts_per_rev: 8192
+  placement: motor
+  counts_per_rev: 2048
   noise_std: 0.0
+  driver_velocity: difference
+  velocity_window: 4
 current_limit: 8.0
 filter_cutoff_hz: 100.0

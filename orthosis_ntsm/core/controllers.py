@@ -7,10 +7,11 @@ from __future__ import annotations
 from typing import Mapping, Protocol
 
 from orthosis_ntsm.errors import ParameterError
-from orthosis_ntsm.core.filters import LowPassFilter, VelocityEstimator
+from orthosis_ntsm.core.filters import LowPassFilter
 from orthosis_ntsm.core.law import LawOutput, NtsmLaw
 from orthosis_ntsm.core.params import CONTROLLER_PARAMS, LAWS, NTSM_PARAMS, PID_PARAMS, validated
 from orthosis_ntsm.core.pid import PidLaw
+from orthosis_ntsm.core.velocity import make_estimator
 
 
 class Law(Protocol):
@@ -55,10 +56,15 @@ def make_law(name: str, gains: Mapping[str, float] | None = None,
 
 class Controller:
     """
-    Measurement pipeline + law: low-pass the angle, pick or estimate velocity, run the law.
+    Measurement pipeline + law: low-pass the angle, estimate velocity, run the law.
 
     This is exactly what the ``ntsm_controller`` node does on each tick, so the offline
-    loop and the node give the same commands for the same samples.
+    loop and the node give the same commands for the same samples. The velocity comes
+    from ``velocity_estimator`` unless ``estimate_velocity`` is false and the sample has
+    one (the drive's). The observer and the differentiator read the raw angle; the
+    paper's difference reads the low-passed one. ``applied_current`` is the command held
+    since the previous sample, the observer's input: the law's own output unless the
+    caller (a safety gate) says otherwise.
     """
 
     def __init__(self, law: str = 'ntsm', gains: Mapping[str, float] | None = None,
@@ -67,21 +73,28 @@ class Controller:
         self.dt = dt
         self.law = make_law(law, gains, float(self.settings['current_limit']))
         self.position_filter = LowPassFilter(float(self.settings['filter_cutoff_hz']), dt)
-        self.velocity_estimator = VelocityEstimator(
-            float(self.settings['velocity_cutoff_hz']), dt)
+        self.velocity_estimator = make_estimator(str(self.settings['velocity_estimator']),
+                                                 self.settings, dt)
+        self._raw_angle = self.settings['velocity_estimator'] != 'difference'
         self.estimate_velocity = bool(self.settings['estimate_velocity'])
+        self.applied_current = 0.0
 
     def reset(self) -> None:
-        """Forget filter and law history."""
+        """Forget filter, estimator and law history."""
         self.position_filter.reset()
         self.velocity_estimator.reset()
         self.law.reset()
+        self.applied_current = 0.0
 
     def step(self, position: float, velocity: float | None, theta_d: float,
              theta_d_dot: float, theta_d_ddot: float, dt: float | None = None) -> LawOutput:
         """Return the command for one sample; ``velocity=None`` forces the estimate."""
         dt = self.dt if dt is None else dt
         theta = self.position_filter.update(position)
+        estimate = self.velocity_estimator.update(
+            position if self._raw_angle else theta, self.applied_current, dt)
         if self.estimate_velocity or velocity is None:
-            velocity = self.velocity_estimator.update(theta, dt)
-        return self.law.update(theta, velocity, theta_d, theta_d_dot, theta_d_ddot, dt)
+            velocity = estimate
+        out = self.law.update(theta, velocity, theta_d, theta_d_dot, theta_d_ddot, dt)
+        self.applied_current = out.u
+        return out

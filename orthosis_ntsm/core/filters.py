@@ -1,10 +1,12 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""The paper's first-order low-pass on the encoder angle, and a velocity estimate."""
+"""The paper's first-order low-pass on the encoder angle."""
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from orthosis_ntsm.errors import ParameterError
 
@@ -41,45 +43,10 @@ class LowPassFilter:
 
     def update(self, x: float) -> float:
         """Filter one sample."""
-        if not math.isfinite(x):
+        if not np.all(np.isfinite(x)):
             return x
         if self._y is None:
             self._y = x
         else:
-            self._y += self._a * (x - self._y)
+            self._y = self._y + self._a * (x - self._y)
         return self._y
-
-
-class VelocityEstimator:
-    """
-    Velocity from successive (filtered) angles: backward difference, then a low-pass.
-
-    For drivers that publish no velocity. The first sample gives 0; a step with
-    ``dt <= 0`` repeats the last estimate.
-    """
-
-    def __init__(self, cutoff_hz: float = 50.0, dt: float = 1e-3) -> None:
-        self._smooth = LowPassFilter(cutoff_hz, dt, 'velocity_cutoff_hz')
-        self._last: float | None = None
-        self._v = 0.0
-
-    def reset(self) -> None:
-        """Forget the state."""
-        self._smooth.reset()
-        self._last = None
-        self._v = 0.0
-
-    def update(self, theta: float, dt: float) -> float:
-        """Return the velocity estimate [rad/s] after the angle ``theta`` at step ``dt``."""
-        if not math.isfinite(theta):
-            return float('nan')
-        if self._last is None:
-            self._last = theta
-            self._v = self._smooth.update(0.0)
-            return self._v
-        if not (math.isfinite(dt) and dt > 0.0):
-            return self._v
-        raw = (theta - self._last) / dt
-        self._last = theta
-        self._v = self._smooth.update(raw)
-        return self._v

@@ -14,6 +14,7 @@ import math
 from typing import Iterable, Mapping
 
 from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.core.velocity import ESTIMATORS
 
 RANGE_OF_MOTION = (0.0, 2.0 * math.pi / 3.0)
 """Knee range of motion [rad]: 0 is full extension, 2*pi/3 full flexion (paper section 2)."""
@@ -118,10 +119,24 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('filter_cutoff_hz', 100.0, 'Hz',
               'first-order low-pass on the measured angle; 0 turns it off',
               low=0.0, high=5000.0),
-    ParamSpec('estimate_velocity', False, '',
-              'estimate velocity from the filtered angle instead of using joint_states'),
-    ParamSpec('velocity_cutoff_hz', 50.0, 'Hz',
-              'low-pass on the estimated velocity', low=0.0, high=5000.0, low_open=True),
+    ParamSpec('estimate_velocity', True, '',
+              'estimate velocity from the encoder angle (velocity_estimator); false: use '
+              "joint_states' velocity (the drive's)"),
+    ParamSpec('velocity_estimator', 'observer', '',
+              'observer: model-based, uses the current command; levant: robust exact '
+              'differentiator; difference: backward difference + low-pass (paper)',
+              choices=ESTIMATORS),
+    ParamSpec('velocity_cutoff_hz', 20.0, 'Hz',
+              'difference: low-pass on the differenced angle', low=0.0, high=5000.0,
+              low_open=True),
+    ParamSpec('levant_lipschitz', 5000.0, 'rad/s^3',
+              'levant: bound L on the third derivative of theta', low=0.0, high=1e6,
+              low_open=True),
+    ParamSpec('observer_bandwidth_hz', 5.0, 'Hz',
+              'observer: triple pole of the error dynamics', low=0.0, high=200.0,
+              low_open=True),
+    ParamSpec('observer_input_gain', 2.5, 'rad/(s^2 A)',
+              'observer: nominal input gain b = cm/J (0: model-free)', low=0.0, high=1e3),
 )
 """Controller settings other than gains and safety."""
 

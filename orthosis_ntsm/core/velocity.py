@@ -1,0 +1,189 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Velocity from the encoder angle: three estimators with one interface.
+
+- ``difference``: the paper's reading, a backward difference of the low-passed angle,
+  then a first-order low-pass on the result.
+- ``levant``: Levant's robust exact differentiator (second order, 2003), model-free and
+  made for sliding-mode loops; ``lipschitz`` bounds |theta'''|.
+- ``observer``: a Luenberger observer (the steady-state form of a Kalman filter) of
+  theta, theta_dot and a lumped disturbance, driven by the known current command with a
+  nominal input gain b = cm/J; its three poles sit at ``bandwidth_hz``.
+
+Each has ``reset()`` and ``update(theta, current, dt) -> velocity``: ``theta`` is the
+newest angle [rad], ``current`` the command [A] held since the previous angle (only the
+observer uses it). The first sample initialises the state with zero velocity. A
+non-finite angle returns NaN and leaves the state untouched; ``dt <= 0`` repeats the last
+estimate. The arithmetic is numpy's, so the same objects step arrays of runs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from orthosis_ntsm.core.filters import LowPassFilter
+from orthosis_ntsm.errors import ParameterError
+
+ESTIMATORS = ('observer', 'levant', 'difference')
+"""Names of the estimators, the default first."""
+
+LEVANT_GAINS = (1.1, 1.5, 2.0)
+"""lambda_0, lambda_1, lambda_2 of the second-order differentiator (Levant 2003)."""
+
+
+def _positive(value: float, name: str) -> float:
+    if not (math.isfinite(value) and value > 0.0):
+        raise ParameterError(f'parameter {name!r} = {value!r} must be > 0')
+    return float(value)
+
+
+def _usable(theta, dt) -> tuple[bool, bool]:
+    """Return (theta finite, dt > 0) for a float or an array sample."""
+    return bool(np.all(np.isfinite(theta))), bool(math.isfinite(dt) and dt > 0.0)
+
+
+class DifferenceEstimator:
+    """Backward difference of successive angles, then a first-order low-pass."""
+
+    def __init__(self, cutoff_hz: float = 20.0, dt: float = 1e-3) -> None:
+        self._smooth = LowPassFilter(cutoff_hz, dt, 'velocity_cutoff_hz')
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the state."""
+        self._smooth.reset()
+        self._last = None
+        self._v = 0.0
+
+    def update(self, theta, current=0.0, dt: float = 1e-3):
+        """Return the velocity estimate [rad/s] after the angle ``theta``."""
+        finite, forward = _usable(theta, dt)
+        if not finite:
+            return math.nan
+        if self._last is None:
+            self._last = theta
+            self._v = self._smooth.update(0.0 * theta)
+            return self._v
+        if not forward:
+            return self._v
+        raw = (theta - self._last) / dt
+        self._last = theta
+        self._v = self._smooth.update(raw)
+        return self._v
+
+
+class LevantDifferentiator:
+    """
+    Levant's second-order robust exact differentiator, explicit Euler at the sample rate.
+
+    z0 tracks theta, z1 its derivative (the output), z2 the second derivative:
+    v0 = z1 - l2 L^(1/3) |z0 - f|^(2/3) sgn(z0 - f),
+    v1 = z2 - l1 L^(1/2) |z1 - v0|^(1/2) sgn(z1 - v0),
+    z0' = v0, z1' = v1, z2' = -l0 L sgn(z2 - v1).
+    """
+
+    def __init__(self, lipschitz: float = 5000.0) -> None:
+        self.lipschitz = _positive(lipschitz, 'levant_lipschitz')
+        gain = self.lipschitz
+        self._k = (LEVANT_GAINS[0] * gain, LEVANT_GAINS[1] * gain ** 0.5,
+                   LEVANT_GAINS[2] * gain ** (1.0 / 3.0))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the state."""
+        self._z = None
+
+    def update(self, theta, current=0.0, dt: float = 1e-3):
+        """Return the velocity estimate [rad/s] after the angle ``theta``."""
+        finite, forward = _usable(theta, dt)
+        if not finite:
+            return math.nan
+        if self._z is None:
+            self._z = (theta, 0.0 * theta, 0.0 * theta)
+            return self._z[1]
+        if not forward:
+            return self._z[1]
+        z0, z1, z2 = self._z
+        k0, k1, k2 = self._k
+        d0 = z0 - theta
+        v0 = z1 - k2 * np.cbrt(d0 * d0) * np.sign(d0)
+        d1 = z1 - v0
+        v1 = z2 - k1 * np.sqrt(np.abs(d1)) * np.sign(d1)
+        self._z = (z0 + dt * v0, z1 + dt * v1, z2 - dt * k0 * np.sign(z2 - v1))
+        return self._z[1]
+
+
+class DisturbanceObserver:
+    """
+    Observer of x = (theta, theta_dot, d) for theta'' = b i + d, d a slow disturbance.
+
+    Per sample: predict x over dt with the current i held (exact for the model), then
+    correct with the angle, x += K (theta - x0). K places the three poles of the error
+    dynamics at exp(-2 pi bandwidth_hz dt); that is the steady-state Kalman gain of some
+    pair of process and measurement noise, tuned by one number.
+    """
+
+    def __init__(self, bandwidth_hz: float = 5.0, input_gain: float = 2.5,
+                 dt: float = 1e-3) -> None:
+        self.bandwidth_hz = _positive(bandwidth_hz, 'observer_bandwidth_hz')
+        if not (math.isfinite(input_gain) and input_gain >= 0.0):
+            raise ParameterError(f"parameter 'observer_input_gain' = {input_gain!r} "
+                                 'must be >= 0')
+        self.input_gain = float(input_gain)
+        self.dt = _positive(dt, 'observer dt')
+        self._gain = observer_gain(self.bandwidth_hz, self.dt)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the state."""
+        self._x = None
+
+    def update(self, theta, current=0.0, dt: float | None = None):
+        """Return the velocity estimate [rad/s] after the angle ``theta``."""
+        dt = self.dt if dt is None else dt
+        finite, forward = _usable(theta, dt)
+        if not finite:
+            return math.nan
+        if self._x is None:
+            self._x = (theta, 0.0 * theta, 0.0 * theta)
+            return self._x[1]
+        if not forward:
+            return self._x[1]
+        x0, x1, x2 = self._x
+        if dt != self.dt:
+            self.dt, self._gain = dt, observer_gain(self.bandwidth_hz, dt)
+        accel = self.input_gain * current + x2
+        x0 = x0 + dt * x1 + 0.5 * dt * dt * accel
+        x1 = x1 + dt * accel
+        k0, k1, k2 = self._gain
+        r = theta - x0
+        self._x = (x0 + k0 * r, x1 + k1 * r, x2 + k2 * r)
+        return self._x[1]
+
+
+def observer_gain(bandwidth_hz: float, dt: float) -> tuple[float, float, float]:
+    """Return K for the observer: a triple pole of (I - K C) A at exp(-2 pi f dt)."""
+    a = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    c = np.array([[1.0, 0.0, 0.0]]) @ a
+    pole = math.exp(-2.0 * math.pi * bandwidth_hz * dt)
+    # Ackermann's formula for A - K C' with C' = C A, as (I - K C) A = A - K C A.
+    phi = np.linalg.matrix_power(a - pole * np.eye(3), 3)
+    observability = np.vstack([c, c @ a, c @ a @ a])
+    k = phi @ np.linalg.solve(observability, np.array([0.0, 0.0, 1.0]))
+    return float(k[0]), float(k[1]), float(k[2])
+
+
+def make_estimator(name: str, settings, dt: float):
+    """Return the estimator ``name`` with the controller ``settings`` that tune it."""
+    if name == 'difference':
+        return DifferenceEstimator(float(settings['velocity_cutoff_hz']), dt)
+    if name == 'levant':
+        return LevantDifferentiator(float(settings['levant_lipschitz']))
+    if name == 'observer':
+        return DisturbanceObserver(float(settings['observer_bandwidth_hz']),
+                                   float(settings['observer_input_gain']), dt)
+    raise ParameterError(f"parameter 'velocity_estimator' = {name!r} must be one of "
+                         + ', '.join(ESTIMATORS))
