@@ -13,10 +13,18 @@
     current_limit: 8.0
     # first-order low-pass on the measured angle; 0 turns it off [Hz]; [0, 5000] Hz
     filter_cutoff_hz: 100.0
-    # estimate velocity from the filtered angle instead of using joint_states; true or false
-    estimate_velocity: false
-    # low-pass on the estimated velocity [Hz]; (0, 5000] Hz
-    velocity_cutoff_hz: 50.0
+    # estimate velocity from the encoder angle (velocity_estimator); false: use joint_states' velocity (the drive's); true or false
+    estimate_velocity: true
+    # observer: model-based, uses the current command; levant: robust exact differentiator; difference: backward difference + low-pass (paper); one of observer, levant, difference
+    velocity_estimator: 'observer'
+    # difference: low-pass on the differenced angle [Hz]; (0, 5000] Hz
+    velocity_cutoff_hz: 20.0
+    # levant: bound L on the third derivative of theta [rad/s^3]; (0, 1e+06] rad/s^3
+    levant_lipschitz: 5000.0
+    # observer: triple pole of the error dynamics [Hz]; (0, 200] Hz
+    observer_bandwidth_hz: 5.0
+    # observer: nominal input gain b = cm/J (0: model-free) [rad/(s^2 A)]; [0, 1000] rad/(s^2 A)
+    observer_input_gain: 2.5
     # surface gain alpha_s > 0, eq. (15) [s^gamma_s]; (0, 1000] s^gamma_s
     alpha_s: 3.0
     # surface exponent, 1 < gamma_s < 2, eq. (15); (1, 2)

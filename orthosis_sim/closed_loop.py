@@ -55,9 +55,10 @@ class SimResult:
         The bounds take the plant's true initial errors (eq. 47), the scores the
         controller's view, and ``sensing`` says what the controller was given.
         """
-        scores = tracking_metrics(self.t, self.e, self.u,
-                                  s=self.s if self.law == 'ntsm' else None,
-                                  windows=self.scenario.windows)
+        ntsm = self.law == 'ntsm'
+        scores = tracking_metrics(self.t, self.e, self.u, s=self.s if ntsm else None,
+                                  windows=self.scenario.windows,
+                                  delta=self.gains['delta'] if ntsm else None)
         bounds = finite_time_bounds(float(self.theta_d[0] - self.theta[0]),
                                     float(self.theta_d_dot[0] - self.theta_dot[0]),
                                     surface_gains(self.gains))

@@ -483,8 +483,9 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
 
 def score_run(run: Run) -> dict[str, Any]:
     """Return every score of a run as a JSON-ready dict (NaN where undefined)."""
+    delta = (run.ntsm_gains or {}).get('delta')
     metrics = tracking_metrics(run.t, run.e, np.zeros(len(run.t)), s=run.s,
-                               windows=run.windows)
+                               windows=run.windows, delta=delta)
     if run.current is not None and len(run.current):
         metrics['rms_current'] = rms(run.current)
         metrics['peak_current'] = max_abs(run.current)

@@ -10,9 +10,10 @@ import json
 import math
 from pathlib import Path
 import subprocess
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import orthosis_ntsm
+from orthosis_ntsm.core.params import CONTROLLER_PARAMS, defaults
 
 
 def git_describe() -> str:
@@ -24,6 +25,20 @@ def git_describe() -> str:
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
     return done.stdout.strip() if done.returncode == 0 and done.stdout.strip() else 'unknown'
+
+
+def sensing_of(scenario: Any, params: Sequence[tuple[str, str, str]]) -> dict[str, Any]:
+    """
+    Return what the controller was given: the sensor, and where its velocity came from.
+
+    ``params`` are the runner's ``(node, name, value)`` overrides; without one the
+    controller estimates velocity with its default estimator, unless sensing is ideal.
+    """
+    given = {name: value for key, name, value in params if key == 'controller'}
+    estimate = given.get('estimate_velocity', 'false' if scenario.encoder.ideal else 'true')
+    source = (given.get('velocity_estimator', defaults(CONTROLLER_PARAMS)['velocity_estimator'])
+              if estimate.lower() == 'true' else 'joint_states')
+    return {**scenario.sensing(), 'controller_velocity': source}
 
 
 def start_manifest(args: argparse.Namespace, scenario: Any, duration: float,
@@ -39,6 +54,7 @@ def start_manifest(args: argparse.Namespace, scenario: Any, duration: float,
         'mode': args.mode,
         'duration': duration,
         'controller': args.controller,
+        'sensing': sensing_of(scenario, args.param),
         'namespace': args.namespace or '/',
         'params_cli': [f'{key}.{name}:={value}' for key, name, value in args.param],
         'rt_priority': args.rt_priority,

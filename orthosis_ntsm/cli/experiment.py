@@ -226,6 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
                              'as ros2_control\'s cpu_affinity: for cores kept free of other '
                              'work (isolcpus)')
     parser.add_argument('--controller', choices=LAWS, default='ntsm', help='control law')
+    parser.add_argument('--ideal-sensing', action='store_true',
+                        help="give the controller the plant's exact angle and velocity "
+                             "instead of the scenario's encoder (the reference case)")
     parser.add_argument('--param', action='append', default=[], type=parse_param,
                         metavar='[NODE.]NAME:=VALUE',
                         help='set a node parameter (repeatable); NODE is sim, controller '
@@ -271,13 +274,15 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
                                   if args.out is not None else {})},
         'sim': {'mode': args.mode, 'scenario': str(scenario.source or args.scenario),
                 'time_origin': repr(TIME_ORIGIN), 'duration': repr(duration),
-                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else ticks['sim'])},
+                **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else ticks['sim']),
+                **({'ideal_sensing': 'true'} if scenario.encoder.ideal else {})},
         'controller': {**common, 'autostart': 'true', 'law': args.controller,
                        **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
                           else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT),
                                 **ticks['controller']}),
                        'current_limit': repr(float(scenario.current_limit)),
-                       'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz))},
+                       'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz)),
+                       **({'estimate_velocity': 'false'} if scenario.encoder.ideal else {})},
         'trajectory': {**common,
                        'rate_hz': repr(REFERENCE_RATE_HZ),
                        **({'lead': repr(TRAJECTORY_LEAD)} if sim_time else {}),
@@ -312,6 +317,8 @@ def run(args: argparse.Namespace) -> int:
     from orthosis_sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    if getattr(args, 'ideal_sensing', False):
+        scenario = scenario.with_ideal_sensing()
     duration = float(scenario.duration if args.duration is None else args.duration)
     if not duration > 0.0:
         raise OrthosisError(f'--duration must be > 0, got {duration!r}')

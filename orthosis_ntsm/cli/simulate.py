@@ -29,6 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='scenario name in config/scenarios, or a YAML path')
     parser.add_argument('--controller', default='ntsm', choices=LAWS, help='control law')
     parser.add_argument('--duration', type=float, help='seconds (default: the scenario\'s)')
+    parser.add_argument('--ideal-sensing', action='store_true',
+                        help="give the controller the plant's exact angle and velocity "
+                             "instead of the scenario's encoder (the reference case)")
     add_gain_argument(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--out', type=Path, help='write PNG figures into this folder')
@@ -47,7 +50,7 @@ def format_value(value: object) -> str:
 def as_run(result: SimResult) -> Run:
     """Return an offline run in the scorer's form, so both draw the same figures."""
     r = result
-    return Run(bag=r.scenario.name, t=r.t, theta=r.position, theta_dot=r.theta_dot,
+    return Run(bag=r.scenario.name, t=r.t, theta=r.position, theta_dot=r.velocity,
                theta_d=r.theta_d, theta_d_dot=r.theta_d_dot, theta_d_ddot=r.theta_d_ddot,
                e=r.e, e_dot=r.e_dot, t0_stamp=0.0, current_t=r.t, current=r.u, u_raw_t=r.t,
                u_raw=r.u_raw, windows=list(r.scenario.windows),
@@ -61,7 +64,8 @@ def _main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     if args.duration is not None and not args.duration > 0.0:
         parser.error(f'--duration {args.duration} must be > 0')
-    result = simulate(args.scenario, args.controller, dict(args.gain), args.duration)
+    result = simulate(args.scenario, args.controller, dict(args.gain), args.duration,
+                      ideal_sensing=args.ideal_sensing)
     scores = result.metrics()
     duration = float(result.t[-1] + result.scenario.control_period)
     report = {'scenario': result.scenario.name, 'controller': result.law,
@@ -77,7 +81,9 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.json:
         print_json(report)
     else:
-        print(f'{result.scenario.name} with {result.law.upper()}:')
+        sensing = scores['sensing']
+        print(f'{result.scenario.name} with {result.law.upper()}, {sensing["sensing"]} '
+              'sensing:')
         for name in SUMMARY:
             print(f'  {name:>26}: {format_value(scores[name])}')
     return 0

@@ -11,6 +11,13 @@ driving s(0) and e(0) to zero, so a band relative to the starting value is the u
 percent-settling criterion for a regulator, independent of units, and is what the figure
 shows. "Stays" is judged over the start-up segment: up to the first disturbance window,
 or the end of the run, so a later scripted push does not undo a convergence that happened.
+
+Those relative bands can say little: with the sat law (46) the loop is only guaranteed
+to reach the boundary layer |s| <= delta, and 5 % of |s(0)| may lie inside it. So the
+scores also give the time |s| enters delta and stays (``boundary_time``), the error left
+after it (mean and max |e|), and ts against bands stated in radians (``settle_times``).
+The bounds of eqs. (24) and (45) hold for the sgn law (25); for the sat law only the
+reaching of the boundary layer is guaranteed, within the bound of (45).
 """
 
 from __future__ import annotations
@@ -21,6 +28,8 @@ import numpy as np
 
 BAND = 0.05
 """Convergence band: 5 % of the initial magnitude (Fig. 8)."""
+SETTLE_BANDS = (0.02, 0.01, 0.005, 0.002, 0.001)
+"""Bands [rad] of the settling times reported beside the relative one."""
 
 TRANSIENT = 5.0
 """Start-up time [s] excluded from ``rms_error_after_transient``; above the ts bound of (49)."""
@@ -46,11 +55,21 @@ def convergence_time(t: np.ndarray, x: np.ndarray, end: float | None = None,
     """
     if len(t) == 0:
         return None
+    return time_within(t, x, band * abs(float(x[0])), end)
+
+
+def time_within(t: np.ndarray, x: np.ndarray, limit: float,
+                end: float | None = None) -> float | None:
+    """
+    Return the first time after which |x| stays within ``limit`` until ``end``.
+
+    Returns 0 when |x| never leaves it, and None when it is outside at ``end``, or when
+    ``limit`` is 0 or not finite.
+    """
+    if len(t) == 0 or limit == 0.0 or not np.isfinite(limit):
+        return None
     stop = len(t) if end is None else int(np.searchsorted(t, end, side='right'))
     x = np.abs(np.asarray(x[:stop], dtype=float))
-    limit = band * abs(float(x[0]))
-    if limit == 0.0 or not np.isfinite(limit):
-        return None
     outside = np.flatnonzero(x > limit)
     if len(outside) == 0:
         return 0.0
@@ -58,6 +77,24 @@ def convergence_time(t: np.ndarray, x: np.ndarray, end: float | None = None,
     if last + 1 >= stop:
         return None
     return float(t[last + 1] - t[0])
+
+
+def boundary_layer_figures(t: np.ndarray, e: np.ndarray, s: np.ndarray, delta: float,
+                           end: float | None = None) -> dict:
+    """
+    Return when |s| enters the boundary layer ``delta`` for good, and the error after it.
+
+    ``residual_mean_error`` and ``residual_max_error`` are mean and max |e| from that
+    time to ``end`` (None when |s| never stays inside).
+    """
+    entered = time_within(t, s, delta, end)
+    if entered is None:
+        return {'boundary_time': None, 'residual_mean_error': None,
+                'residual_max_error': None}
+    stop = len(t) if end is None else int(np.searchsorted(t, end, side='right'))
+    after = np.abs(e[int(np.searchsorted(t, t[0] + entered)):stop])
+    return {'boundary_time': entered, 'residual_mean_error': float(np.mean(after)),
+            'residual_max_error': float(np.max(after))}
 
 
 def chattering(t: np.ndarray, u: np.ndarray) -> float:
@@ -86,12 +123,13 @@ def window_metrics(t: np.ndarray, e: np.ndarray,
 def tracking_metrics(t: Sequence[float], e: Sequence[float], current: Sequence[float],
                      s: Sequence[float] | None = None,
                      windows: Iterable[tuple[float, float, str]] = (),
-                     transient: float = TRANSIENT) -> dict:
+                     transient: float = TRANSIENT, delta: float | None = None) -> dict:
     """
     Return every score of a run as a JSON-ready dict.
 
     Times are taken relative to ``t[0]``, and so are the windows. ``s`` may be None (PID
     family, or a bag without the controller's signals): the reaching time is then None.
+    ``delta`` (the NTSM boundary layer) adds :func:`boundary_layer_figures`.
     """
     t = np.asarray(t, dtype=float)
     t = t - t[0] if len(t) else t
@@ -100,7 +138,7 @@ def tracking_metrics(t: Sequence[float], e: Sequence[float], current: Sequence[f
     windows = [(float(a), float(b), str(k)) for a, b, k in windows]
     startup_end = min((a for a, _, _ in windows), default=None)
     after = t >= transient
-    return {
+    scores = {
         'max_error': max_abs(e),
         'rms_error': rms(e),
         'rms_error_after_transient': rms(e[after]),
@@ -113,4 +151,10 @@ def tracking_metrics(t: Sequence[float], e: Sequence[float], current: Sequence[f
         'windows': window_metrics(t, e, windows),
         'transient': float(transient),
         'band': BAND,
+        'settle_times': {f'{band:g}': time_within(t, e, band, startup_end)
+                         for band in SETTLE_BANDS},
     }
+    if s is not None and delta is not None:
+        scores.update(boundary_layer_figures(t, e, np.asarray(s, dtype=float), delta,
+                                             startup_end))
+    return scores

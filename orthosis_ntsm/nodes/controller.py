@@ -293,8 +293,9 @@ class ControllerNode(Node):
         self._changed.clear()
         values = ros_params.read(self, SPECS)
         previous, self._values = self._values, values
-        rebuild = {'law', 'rate_hz', 'current_limit', 'filter_cutoff_hz',
-                   'velocity_cutoff_hz'}
+        rebuild = {'law', 'rate_hz', 'current_limit', 'filter_cutoff_hz', 'velocity_estimator',
+                   'velocity_cutoff_hz', 'levant_lipschitz', 'observer_bandwidth_hz',
+                   'observer_input_gain'}
         if changed & rebuild:
             self._controller = make_controller(values)
         else:
@@ -497,6 +498,7 @@ class ControllerNode(Node):
             if output.valid:
                 guard_sample = sample.with_velocity(theta_d_dot - output.e_dot)
         u, state = self._supervisor.gate(u_law, now, guard_sample)
+        self._controller.applied_current = u
         if state is not SafetyState.ENABLED:
             self._controller.law.reset()
         self.last_output = output

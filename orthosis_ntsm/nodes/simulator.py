@@ -22,6 +22,9 @@ topics, timers and the start service.
   command has arrived for ``command_timeout`` wall seconds (Float64 has no stamp, so age
   is judged by arrival time).
 
+``joint_states`` carries what a drive reports (:mod:`orthosis_sim.sensor`): the encoder
+angle and the drive's velocity, an empty velocity when the scenario's drive has none;
+``ideal_sensing`` replaces both by the plant's exact state, the reference case.
 ``human_torque`` carries tau_k + tau_d held over the period that starts at the matching
 ``joint_states`` stamp (it is sampled at that state, like the command).
 """
@@ -65,6 +68,7 @@ from orthosis_ntsm.core.topics import DEFAULT_JOINT
 from orthosis_ntsm.core.topics import HUMAN_TORQUE
 from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import RECORDER_PROGRESS
+from orthosis_sim.scenario import load_scenario
 from orthosis_sim.world import SimCore
 
 NODE_NAME = 'orthosis_sim'
@@ -94,6 +98,9 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
               'lockstep: hold a command while the recorder (recorder_progress) is more than '
               'this much sim time behind, so a recorder short of CPU loses nothing; 0 = '
               'never wait', low=0.0, high=60.0),
+    ParamSpec('ideal_sensing', False, '',
+              "publish the plant's exact angle and velocity instead of the scenario's "
+              'encoder and drive velocity (the reference case)'),
     ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into joint_states'),
     ParamSpec('diagnostics_rate_hz', 2.0, 'Hz',
               'rate of /diagnostics (steady clock); one also goes out at start and at the end',
@@ -107,7 +114,8 @@ In real time its ticks, and so its joint_states stamps, fall on the wall-clock g
 ``tick_offset`` then ticks at a fixed time after each state.
 """
 
-START_ONLY = ('mode', 'scenario', 'time_origin', 'joint_name', 'tick_offset', 'tick_spin')
+START_ONLY = ('mode', 'scenario', 'time_origin', 'ideal_sensing', 'joint_name', 'tick_offset',
+              'tick_spin')
 """Parameters read once at construction; a later change is refused with the reason."""
 
 CLOCK_QOS = DATA_QOS
@@ -128,7 +136,12 @@ class OrthosisSim(Node):
         self.add_on_set_parameters_callback(self._refuse_start_only)
         self.mode = str(values['mode'])
         self.joint_name = str(values['joint_name'])
-        self.core = SimCore.from_scenario(str(values['scenario']))
+        scenario = load_scenario(str(values['scenario']))
+        if values['ideal_sensing']:
+            scenario = scenario.with_ideal_sensing()
+        self.core = SimCore(scenario)
+        self.sensing = scenario.sensing()
+        """What joint_states carries (the manifest and diagnostics say it too)."""
         self.period_ns = round(self.core.period * 1e9)
         self._tick_timing = (float(values['tick_offset']), float(values['tick_spin']))
         check_tick_timing(self.core.period, *self._tick_timing)
@@ -383,6 +396,7 @@ class OrthosisSim(Node):
         if level == WARN:
             message += f'; no command for {self._command_timeout:g} s, applying 0 A'
         values = (('phase', self.phase), ('mode', self.mode), ('scenario', self.core.name),
+                  ('sensing', self.sensing['sensing']),
                   ('t', f'{self.scenario_time:.9f}'), ('time_ns', self.time_ns),
                   ('steps', self._steps), ('duration', f'{self._duration:g}'),
                   ('commands', self.commands), ('rejected', self.rejected),
@@ -395,8 +409,9 @@ class OrthosisSim(Node):
         msg = JointState()
         msg.header.stamp = Time(nanoseconds=self.time_ns).to_msg()
         msg.name = [self.joint_name]
-        msg.position = [self.core.measured_position()]
-        msg.velocity = [self.core.theta_dot]
+        position, velocity = self.core.reading
+        msg.position = [position]
+        msg.velocity = [] if velocity is None else [velocity]
         msg.effort = [self._effort]
         return msg
 
