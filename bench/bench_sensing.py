@@ -90,8 +90,9 @@ def main() -> None:
                 for name, scn in cases.items()}
     run['ideal'] = ideal
     run['measured'] = measured
-    print(f'{base.name}: ideal sensing NTSM RMS e after 5 s '
-          f'{ideal["ntsm"]["rms_error_after_5s"]:.5f} rad, chattering {ideal["ntsm"]["chattering"]:.3g} A/s; PID RMS e '
+    best = ideal['ntsm']
+    print(f'{base.name}: ideal sensing NTSM RMS e after 5 s {best["rms_error_after_5s"]:.5f} '
+          f'rad, chattering {best["chattering"]:.3g} A/s; PID RMS e '
           f'{ideal["pid"]["rms_error_after_5s"]:.5f} rad')
     targets = []
     for name, limits in (('default', (1.5, 1.1)), ('joint 8192', (None, 1.2))):
