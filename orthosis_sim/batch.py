@@ -12,7 +12,7 @@ Cases of different control periods, sub-steps or lengths are run as separate gro
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
+from typing import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -21,14 +21,17 @@ from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.core.law import sliding_variable
 from orthosis_sim import batch_plant
 from orthosis_sim.batch_plant import PlantArrays
-from orthosis_sim.batch_world import EncoderArrays, HumanArrays
-from orthosis_sim.closed_loop import reference_of, SERIES, SimResult, surface_gains
+from orthosis_sim.batch_world import HumanArrays, SensorArrays
+from orthosis_sim.closed_loop import (reference_of, run_settings, SERIES, SimResult,
+                                      surface_gains)
 from orthosis_sim.scenario import Scenario
 
-METRIC_SERIES = ('t', 'e', 'e_dot', 's', 'u')
+METRIC_SERIES = ('t', 'theta', 'theta_dot', 'theta_d', 'theta_d_dot', 'e', 'e_dot', 's', 'u')
 """The series ``SimResult.metrics`` reads; the default of ``simulate_batch``."""
-_RECORDED = ('theta', 'theta_dot', 'position', 'theta_d', 'theta_d_dot', 'theta_d_ddot',
-             'u', 'u_raw', 'saturated', 'tau_human')
+_PER_RUN = ('theta', 'theta_dot', 'position', 'velocity', 'u', 'u_raw', 'saturated',
+            'tau_human')
+_NEEDED = ('theta', 'theta_dot', 'position', 'velocity', 'u')
+_REFERENCE = ('theta_d', 'theta_d_dot', 'theta_d_ddot')
 
 
 @dataclass(frozen=True)
@@ -51,29 +54,33 @@ class Case:
     def controller(self) -> Controller:
         """Return the scalar controller ``simulate`` would build for this case."""
         s = self.scenario
-        return Controller(self.law, dict(self.gains),
-                          {'current_limit': s.current_limit,
-                           'filter_cutoff_hz': s.filter_cutoff_hz, **(self.settings or {})},
+        return Controller(self.law, dict(self.gains), run_settings(s, self.settings),
                           dt=s.control_period)
 
 
 def simulate_batch(cases: Sequence[Case],
                    series: Iterable[str] = METRIC_SERIES) -> list[SimResult]:
     """Return ``simulate(case...)`` of every case, in order, keeping only ``series``."""
+    results: list[SimResult | None] = [None] * len(cases)
+    for i, result in iter_batch(cases, series):
+        results[i] = result
+    return results  # type: ignore[return-value]
+
+
+def iter_batch(cases: Sequence[Case],
+               series: Iterable[str] = METRIC_SERIES) -> Iterator[tuple[int, SimResult]]:
+    """Yield (index, result) of every case, one result alive at a time per group."""
     names = tuple(series)
     unknown = set(names) - set(SERIES)
     if unknown:
         raise ValueError(f'unknown series {sorted(unknown)[0]!r}')
-    results: list[SimResult | None] = [None] * len(cases)
     groups: dict[tuple, list[int]] = {}
     for i, case in enumerate(cases):
         key = (case.scenario.control_period, case.scenario.substeps, case.steps)
         groups.setdefault(key, []).append(i)
     for (dt, substeps, steps), members in groups.items():
         group = [cases[i] for i in members]
-        for i, result in zip(members, _run_group(group, float(dt), substeps, steps, names)):
-            results[i] = result
-    return results  # type: ignore[return-value]
+        yield from zip(members, _run_group(group, float(dt), substeps, steps, names))
 
 
 def _references(scenarios: Sequence[Scenario]):
@@ -88,49 +95,47 @@ def _references(scenarios: Sequence[Scenario]):
 
 
 def _run_group(cases: Sequence[Case], dt: float, substeps: int, n: int,
-               names: tuple[str, ...]) -> list[SimResult]:
+               names: tuple[str, ...]) -> Iterator[SimResult]:
     """Run cases that share the control period, sub-steps and length."""
     scenarios = [c.scenario for c in cases]
     controllers = [c.controller() for c in cases]
     control = BatchController(controllers)
     plant = PlantArrays.of([s.plant for s in scenarios])
     human = HumanArrays([s.human for s in scenarios], np.arange(n + 1) * dt)
-    encoder = EncoderArrays([s.encoder for s in scenarios], n)
+    sensor = SensorArrays(scenarios, n)
     refs, ref_index = _references(scenarios)
     theta = np.array([float(s.initial_theta) for s in scenarios])
     theta_dot = np.array([float(s.initial_theta_dot) for s in scenarios])
     tau_human = human.torque(0, 0.0, theta_dot)
-    full = set(names) - set(METRIC_SERIES)
-    kept = [name for name in _RECORDED if full & {name} or name in
-            ('theta_dot', 'position', 'theta_d', 'theta_d_dot', 'u')]
+    kept = [name for name in _PER_RUN if name in names or name in _NEEDED]
     rec = {name: np.empty((n, len(cases))) for name in kept}
+    ref_rec = np.empty((n, len(refs), 3))
     for k in range(n):
         t = k * dt
-        position = encoder.measure(k, theta)
-        samples = [ref.sample(t) for ref in refs]
+        position, velocity = sensor.read(k, theta, theta_dot)
+        ref_rec[k] = [ref.sample(t) for ref in refs]
         if len(refs) == 1:
-            theta_d, theta_d_dot, theta_d_ddot = samples[0]
+            theta_d, theta_d_dot, theta_d_ddot = ref_rec[k, 0]
         else:
-            theta_d, theta_d_dot, theta_d_ddot = np.array(samples)[ref_index].T
-        u, u_raw, saturated = control.step(position, theta_dot, theta_d, theta_d_dot,
-                                           theta_d_ddot, dt)
+            theta_d, theta_d_dot, theta_d_ddot = ref_rec[k][ref_index].T
+        u, u_raw, saturated, e_dot = control.step(position, velocity, theta_d, theta_d_dot,
+                                                  theta_d_ddot, dt)
         row = {'theta': theta, 'theta_dot': theta_dot, 'position': position,
-               'theta_d': theta_d, 'theta_d_dot': theta_d_dot, 'theta_d_ddot': theta_d_ddot,
-               'u': u, 'u_raw': u_raw, 'saturated': saturated, 'tau_human': tau_human}
+               'velocity': theta_d_dot - e_dot, 'u': u, 'u_raw': u_raw,
+               'saturated': saturated, 'tau_human': tau_human}
         for name in kept:
             rec[name][k] = row[name]
         theta, theta_dot = batch_plant.step(plant, theta, theta_dot, u, tau_human, dt,
                                             substeps)
         tau_human = human.torque(k + 1, (k + 1) * dt, theta_dot)
     t = np.arange(n) * dt
-    results = []
     for r, (case, controller) in enumerate(zip(cases, controllers)):
-        cols = {name: np.ascontiguousarray(rec[name][:, r]) for name in kept}
+        cols = {name: rec[name][:, r] for name in kept}
+        cols.update(zip(_REFERENCE, ref_rec[:, ref_index[r]].T))
         cols['t'] = t
         cols['e'] = cols['theta_d'] - cols['position']
-        cols['e_dot'] = cols['theta_d_dot'] - cols['theta_dot']
+        cols['e_dot'] = cols['theta_d_dot'] - cols['velocity']
         g = surface_gains(dict(case.gains))
         cols['s'] = sliding_variable(cols['e'], cols['e_dot'], g['alpha_s'], g['gamma_s'])
-        results.append(SimResult(case.scenario, case.law, dict(controller.law.gains),
-                                 {name: cols[name] for name in SERIES if name in names}))
-    return results
+        yield SimResult(case.scenario, case.law, dict(controller.law.gains),
+                        {name: cols[name] for name in SERIES if name in names})

@@ -1,7 +1,7 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Human torque scripts and encoders of many runs at once, bit-identical to the scalar ones.
+Human torque scripts and sensors of many runs at once, bit-identical to the scalar ones.
 
 Seeded noise is drawn by the scalar objects themselves (the same generators, in the same
 order), so a run's noise does not depend on which batch it is in.
@@ -16,7 +16,8 @@ from typing import Sequence
 import numpy as np
 
 from orthosis_sim.human import HumanTorque
-from orthosis_sim.scenario import EncoderConfig
+from orthosis_sim.scenario import Scenario
+from orthosis_sim.sensor import quantize, window_velocity
 
 
 def raised_cosine_envelopes(t: float, start: np.ndarray, end: np.ndarray,
@@ -99,26 +100,52 @@ class HumanArrays:
         return tau_k + tau_d
 
 
-class EncoderArrays:
-    """``sensor.Encoder.measure`` for one encoder per run, noise drawn up front."""
+class SensorArrays:
+    """
+    ``sensor.Sensor.read`` for one sensor per run: encoder, jitter, the drive's velocity.
 
-    def __init__(self, configs: Sequence[EncoderConfig], steps: int) -> None:
-        counts = np.array([c.counts_per_rev for c in configs], dtype=float)
-        self.quantised = counts > 0
-        self.resolution = np.where(self.quantised, 2.0 * math.pi / np.where(
-            self.quantised, counts, 1.0), 1.0)
+    Runs that share a resolution are quantised, and runs that share a velocity window
+    differenced, by the sensor module's own functions on their sub-array.
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario], steps: int) -> None:
+        configs = [s.encoder for s in scenarios]
+        runs = len(configs)
+        self.period = float(scenarios[0].control_period) if scenarios else 1.0
+        self.ideal = np.array([c.ideal for c in configs], dtype=bool)
+        self.has_velocity = np.array([c.ideal or c.driver_velocity != 'none'
+                                      for c in configs], dtype=bool)
+        self.resolutions: dict[float, np.ndarray] = {}
+        self.windows: dict[int, np.ndarray] = {}
+        for r, (c, s) in enumerate(zip(configs, scenarios)):
+            if c.ideal:
+                continue
+            self.resolutions.setdefault(c.resolution(s.orthosis.gear_ratio), []).append(r)
+            if c.driver_velocity == 'difference':
+                self.windows.setdefault(c.velocity_window, []).append(r)
+        self.resolutions = {k: np.array(v) for k, v in self.resolutions.items()}
+        self.windows = {k: np.array(v) for k, v in self.windows.items()}
+        self.history: dict[int, list[np.ndarray]] = {k: [] for k in self.windows}
         self.noise = None
-        if any(c.noise_std for c in configs):
-            self.noise = np.zeros((steps, len(configs)))
+        if any(c.noise_std and not c.ideal for c in configs):
+            self.noise = np.zeros((steps + 1, runs))
             for r, c in enumerate(configs):
-                if c.noise_std:
+                if c.noise_std and not c.ideal:
                     rng = random.Random(c.seed)
-                    std = float(c.noise_std)
-                    self.noise[:, r] = [rng.gauss(0.0, std) for _ in range(steps)]
+                    std = c.noise_std
+                    self.noise[:, r] = [rng.gauss(0.0, std) for _ in range(steps + 1)]
 
-    def measure(self, k: int, theta: np.ndarray) -> np.ndarray:
-        """Return the reading at period ``k`` of the true angles ``theta`` [rad]."""
-        if self.noise is not None:
-            theta = theta + self.noise[k]
-        counted = np.floor(theta / self.resolution) * self.resolution
-        return np.where(self.quantised, counted, theta)
+    def read(self, k: int, theta: np.ndarray,
+             theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (position, velocity) of read ``k``; NaN velocity where the drive has none."""
+        jittered = theta if self.noise is None else theta + self.noise[k]
+        position = theta.copy()
+        for resolution, idx in self.resolutions.items():
+            position[idx] = quantize(jittered[idx], resolution)
+        velocity = np.where(self.has_velocity, theta_dot, np.nan)
+        for window, idx in self.windows.items():
+            history = self.history[window]
+            history.append(position[idx])
+            del history[:-(window + 1)]
+            velocity[idx] = window_velocity(history, self.period)
+        return position, velocity

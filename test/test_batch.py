@@ -14,11 +14,12 @@ from orthosis_ntsm.core.controllers import Controller
 from orthosis_sim import batch_plant
 from orthosis_sim.batch import Case, simulate_batch
 from orthosis_sim.batch_plant import PlantArrays
-from orthosis_sim.batch_world import EncoderArrays, HumanArrays, raised_cosine_envelopes
+from orthosis_sim.batch_world import HumanArrays, raised_cosine_envelopes, SensorArrays
 from orthosis_sim.closed_loop import SERIES, simulate
 from orthosis_sim.human import EffortWindow, HumanTorque, raised_cosine_envelope
 from orthosis_sim.plant import Plant
-from orthosis_sim.scenario import EncoderConfig, load_scenario
+from orthosis_sim.scenario import load_scenario
+from orthosis_sim.sensor import SensorConfig
 
 LAWS = ('ntsm', 'pid', 'pi', 'pd', 'p')
 
@@ -40,8 +41,11 @@ def _varied_cases(count: int, seed: int = 7, duration: float = 1.5) -> list[Case
         human = HumanTorque(windows=windows[:i % 3], constant=rng.uniform(-1.0, 1.0),
                             amplitude=rng.choice([0.0, 2.0]), frequency=3.0, phase=0.3,
                             noise_std=rng.choice([0.0, 0.5]), noise_seed=i)
-        encoder = EncoderConfig(counts_per_rev=rng.choice([0, 1024, 8192]),
-                                noise_std=rng.choice([0.0, 1e-3]), seed=i + 1)
+        encoder = SensorConfig(placement=rng.choice(['motor', 'joint']),
+                               counts_per_rev=rng.choice([0, 512, 2048]),
+                               noise_std=rng.choice([0.0, 1e-3]), seed=i + 1,
+                               driver_velocity=rng.choice(['difference', 'none']),
+                               velocity_window=rng.choice([1, 4]), ideal=i % 9 == 5)
         reference = {**base.reference, 'amplitude': rng.choice([math.pi / 6.0, 0.4])}
         scenario = replace(base, plant=plant, human=human, encoder=encoder,
                            reference=reference, filter_cutoff_hz=rng.choice([0.0, 100.0]),
@@ -50,7 +54,10 @@ def _varied_cases(count: int, seed: int = 7, duration: float = 1.5) -> list[Case
                            initial_theta_dot=rng.choice([base.initial_theta_dot, 0.0, -3.0]))
         gains = ({'lambda': rng.uniform(0.5, 3.0), 'delta': rng.uniform(0.01, 0.2)}
                  if law == 'ntsm' else {'kp': rng.uniform(5.0, 60.0)})
-        settings = {'estimate_velocity': True} if i % 4 == 1 else None
+        settings = [None, {'estimate_velocity': False},
+                    {'velocity_estimator': 'levant'},
+                    {'velocity_estimator': 'difference', 'velocity_cutoff_hz': 50.0},
+                    {'observer_bandwidth_hz': 8.0}][i % 5 if i % 3 else (i // 3) % 5]
         cases.append(Case(scenario, law, gains, duration, settings))
     return cases
 
@@ -153,21 +160,31 @@ def test_human_arrays_equal_human_torque():
             assert got[r] == tau_k + tau_d
 
 
-def test_encoder_arrays_equal_encoder():
-    configs = [EncoderConfig(0, 0.0, 1), EncoderConfig(8192, 0.0, 2),
-               EncoderConfig(1024, 1e-3, 3), EncoderConfig(0, 1e-2, 4)]
-    encoders = [replace(load_scenario('dummy'), encoder=c).make_encoder() for c in configs]
-    arrays = EncoderArrays(configs, 50)
+def test_sensor_arrays_equal_sensor():
+    configs = [SensorConfig('joint', 0, 0.0, 1), SensorConfig('motor', 2048, 0.0, 2),
+               SensorConfig('joint', 1024, 1e-3, 3, 'none'), SensorConfig('joint', 0, 1e-2, 4),
+               SensorConfig('motor', 512, 1e-3, 5, 'difference', 1),
+               SensorConfig(ideal=True)]
+    scenarios = [replace(load_scenario('dummy'), encoder=c) for c in configs]
+    sensors = [s.make_sensor() for s in scenarios]
+    arrays = SensorArrays(scenarios, 50)
     for k in range(50):
-        theta = np.linspace(0.1, 1.9, 4) + 1e-3 * k
-        got = arrays.measure(k, theta)
-        assert got.tolist() == [enc.measure(float(x)) for enc, x in zip(encoders, theta)]
+        theta = np.linspace(0.1, 1.9, len(configs)) + 1e-3 * k * k
+        theta_dot = np.full(len(configs), 2e-3 * k)
+        position, velocity = arrays.read(k, theta, theta_dot)
+        for r, sensor in enumerate(sensors):
+            want = sensor.read(float(theta[r]), float(theta_dot[r]))
+            assert position[r] == want.position
+            assert (np.isnan(velocity[r]) if want.velocity is None
+                    else velocity[r] == want.velocity)
 
 
 def test_batch_controller_equals_controller():
     specs = [(law, gains, settings) for law in LAWS
              for gains in ({}, {'kp': 80.0, 'ki': 40.0} if law != 'ntsm' else {'lambda': 3.0})
-             for settings in ({}, {'estimate_velocity': True, 'filter_cutoff_hz': 0.0})]
+             for settings in ({}, {'velocity_estimator': 'levant', 'filter_cutoff_hz': 0.0},
+                              {'velocity_estimator': 'difference'},
+                              {'estimate_velocity': False})]
     scalar = [Controller(law, gains, {'current_limit': 2.0, **settings})
               for law, gains, settings in specs]
     batch = BatchController([Controller(law, gains, {'current_limit': 2.0, **settings})
@@ -177,7 +194,7 @@ def test_batch_controller_equals_controller():
         position = np.array([0.8 + 0.3 * math.sin(0.01 * k + r) for r in range(len(specs))])
         velocity = np.array([rng.uniform(-2.0, 2.0) for _ in specs])
         ref = (0.8 + rng.uniform(-0.1, 0.1), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0))
-        u, u_raw, saturated = batch.step(position, velocity, *ref, 1e-3)
+        u, u_raw, saturated, _ = batch.step(position, velocity, *ref, 1e-3)
         for r, controller in enumerate(scalar):
             out = controller.step(float(position[r]), float(velocity[r]), *ref, 1e-3)
             assert (out.u, out.u_raw, out.saturated) == (u[r], u_raw[r], saturated[r])

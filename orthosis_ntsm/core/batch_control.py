@@ -5,7 +5,9 @@
 
 Each run is built from its own scalar ``Controller`` (so gains and settings are validated
 and defaulted in one place) and then stepped with the scalar code's operations in the
-same order, so every command is bit-identical to ``Controller.step`` (test_batch).
+same order, so every command is bit-identical to ``Controller.step`` (test_batch). The
+velocity estimators are the scalar ones, which step arrays: one per group of runs that
+share the estimator's settings.
 """
 
 from __future__ import annotations
@@ -16,7 +18,11 @@ import numpy as np
 
 from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.core.law import NtsmLaw
+from orthosis_ntsm.core.velocity import make_estimator
 
+ESTIMATOR_SETTINGS = ('velocity_estimator', 'velocity_cutoff_hz', 'levant_lipschitz',
+                      'observer_bandwidth_hz', 'observer_input_gain')
+"""The controller settings that make its velocity estimator."""
 NTSM_GAINS = ('alpha_s', 'gamma_s', 'alpha_r', 'beta_r', 'gamma_r', 'a0', 'a1', 'a2',
               'kappa', 'lambda', 'delta')
 
@@ -31,8 +37,15 @@ class BatchController:
     def __init__(self, controllers: Sequence[Controller]) -> None:
         self.runs = len(controllers)
         self.a = _column(c.position_filter._a for c in controllers)
-        self.estimate = np.array([c.estimate_velocity for c in controllers])
-        self.a_v = _column(c.velocity_estimator._smooth._a for c in controllers)
+        self.estimate = np.array([c.estimate_velocity for c in controllers], dtype=bool)
+        groups: dict[tuple, list[int]] = {}
+        for r, c in enumerate(controllers):
+            groups.setdefault(tuple(c.settings[k] for k in ESTIMATOR_SETTINGS), []).append(r)
+        dt = controllers[0].dt if controllers else 1e-3
+        self.estimators = [(np.array(idx), make_estimator(key[0], controllers[idx[0]].settings,
+                                                          dt), key[0] != 'difference')
+                           for key, idx in groups.items()]
+        self.applied = np.zeros(self.runs)
         self.limit = _column(c.law.limit.max_current for c in controllers)
         self.ntsm = np.array([isinstance(c.law, NtsmLaw) for c in controllers])
         gains = [c.law.gains for c in controllers]
@@ -44,20 +57,25 @@ class BatchController:
         self.ki = _column(0.0 if n else law._ki for n, law in zip(self.ntsm, pid))
         self.kd = _column(0.0 if n else law._kd for n, law in zip(self.ntsm, pid))
         self.y = None
-        self.last = None
-        self.v = np.zeros(self.runs)
         self.integral = np.zeros(self.runs)
 
     def step(self, position: np.ndarray, velocity: np.ndarray, theta_d, theta_d_dot,
-             theta_d_ddot, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return (u, u_raw, saturated) for one sample of every run."""
+             theta_d_ddot, dt: float) -> tuple[np.ndarray, ...]:
+        """
+        Return (u, u_raw, saturated, e_dot) for one sample of every run.
+
+        ``velocity`` is the drive's, NaN where it has none (the estimate is used there).
+        """
         if self.y is None:
             self.y = position.copy()
         else:
             self.y = self.y + self.a * (position - self.y)
         theta = self.y
-        if self.estimate.any():
-            velocity = np.where(self.estimate, self._estimate(theta, dt), velocity)
+        estimate = np.empty(self.runs)
+        for idx, estimator, raw in self.estimators:
+            estimate[idx] = estimator.update((position if raw else theta)[idx],
+                                             self.applied[idx], dt)
+        velocity = np.where(self.estimate | np.isnan(velocity), estimate, velocity)
         e = theta_d - theta
         e_dot = theta_d_dot - velocity
         u_raw = np.zeros(self.runs)
@@ -73,18 +91,8 @@ class BatchController:
         if pid.any():
             keep = pid & (~saturated | ((u_raw > 0.0) != (e > 0.0)))
             self.integral = np.where(keep, candidate, self.integral)
-        return u, u_raw, saturated
-
-    def _estimate(self, theta: np.ndarray, dt: float) -> np.ndarray:
-        """``VelocityEstimator.update``: backward difference, then its low-pass."""
-        if self.last is None:
-            self.last = theta.copy()
-            self.v = np.zeros(self.runs)
-            return self.v
-        raw = (theta - self.last) / dt
-        self.last = theta.copy()
-        self.v = self.v + self.a_v * (raw - self.v)
-        return self.v
+        self.applied = u
+        return u, u_raw, saturated, e_dot
 
     def _ntsm(self, theta, theta_dot, e, e_dot, theta_d_ddot) -> np.ndarray:
         """Eq. (25) with sgn replaced by eq. (46), as ``NtsmLaw.update``."""
