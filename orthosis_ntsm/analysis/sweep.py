@@ -33,6 +33,8 @@ METRICS = ('rms_error', 'max_error', 'rms_error_after_transient', 'reach_time',
 """Per-run scores, named as ``orthosis_simulate --json`` names them."""
 BOUND_METRICS = tuple(f.name for f in fields(Bounds))
 WINDOW_METRICS = ('max_error', 'rms_error')
+CONNECT_TIMEOUT = '10s'
+"""How long to wait for a Dask scheduler before giving up."""
 MAX_BATCH = 256
 """Runs per batch at most: enough to amortise numpy's per-call cost, in bounded memory."""
 
@@ -84,7 +86,7 @@ def engine(workers: int, scheduler: str | None) -> Iterator[Callable]:
         except ImportError:
             raise SpecError('--scheduler needs dask[distributed] installed') from None
         try:
-            client = Client(scheduler, timeout='10s')
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:
             raise SpecError(f'cannot reach the Dask scheduler {scheduler!r}: {exc}') from None
         with client:
@@ -198,8 +200,8 @@ def run_sweep(runs: Sequence[Run], axes: Sequence[str], out: Path, workers: int 
     parts = batches(pending, [run.case for run in runs], workers)
     bar = _progress(len(runs), len(done), progress)
     try:
-        with engine(workers, scheduler) as submit_all, path.open('a', newline='',
-                                                                  encoding='utf-8') as stream:
+        with engine(workers, scheduler) as submit_all, \
+                path.open('a', newline='', encoding='utf-8') as stream:
             writer = csv.DictWriter(stream, header)
             arguments = [[runs[i].case for i in part] for part in parts]
             for k, metrics in submit_all(run_cases, arguments):

@@ -44,7 +44,7 @@ def error_metric(rows: Sequence[dict]) -> str:
 
 
 def column(rows: Sequence[dict], name: str) -> np.ndarray:
-    """Return a numeric column (None as NaN)."""
+    """Return the values of ``name`` as floats (None as NaN)."""
     return np.array([np.nan if r[name] is None else float(r[name]) for r in rows])
 
 

@@ -173,5 +173,5 @@ def tune(spec: TuneSpec, submit_all: Callable, workers: int, progress=None) -> d
             'tuning': {'tuned': tuned_cost, 'paper': baseline, 'plants': len(plants)},
             'held_out': {'tuned': held[0], 'paper': held[1], 'plants': len(held_out)},
             'history': history, 'budget': spec.budget, 'popsize': es.popsize,
-            'weights': dict(spec.weights), 'bounds': {k: list(v) for k, v in
-                                                     spec.bounds.items()}}
+            'weights': dict(spec.weights),
+            'bounds': {k: list(v) for k, v in spec.bounds.items()}}

@@ -1,0 +1,111 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""orthosis_tune: the budget, an honest cost, gains.yaml for --params-file, bad specs."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import pytest
+import rclpy
+import yaml
+
+from orthosis_ntsm.analysis.sweep_spec import build_runs, load_spec
+from orthosis_ntsm.analysis.tune import cost, error_of, TUNE_KEYS, tune_spec, WEIGHTS
+from orthosis_ntsm.cli import tune as tune_cli
+from orthosis_sim.closed_loop import simulate
+
+SPEC = {'scenarios': ['dummy'], 'laws': ['pd'], 'duration': 0.5,
+        'samples': {'n': 2, 'seed': 3, 'plant.inertia': {'relative': 0.3}},
+        'budget': 6, 'popsize': 3}
+
+
+@pytest.fixture(scope='module')
+def tuned(tmp_path_factory):
+    folder = tmp_path_factory.mktemp('tune')
+    spec = folder / 'tune.yaml'
+    spec.write_text(yaml.safe_dump(SPEC), encoding='utf-8')
+    out = folder / 'out'
+    stream = io.StringIO()
+    with contextlib.redirect_stdout(stream):
+        assert tune_cli.main([str(spec), '--out', str(out), '--workers', '1', '--json']) == 0
+    return spec, out, json.loads(stream.getvalue())
+
+
+def test_json_names_law_gains_and_both_costs(tuned):
+    _, _, result = tuned
+    assert set(result) == {'law', 'gains', 'cost', 'baseline_cost'}
+    assert result['law'] == 'pd' and set(result['gains']) == {'kp', 'kd'}
+
+
+def test_the_cost_is_what_simulate_gives_for_those_gains(tuned):
+    spec, _, result = tuned
+    plants = build_runs(load_spec(spec, TUNE_KEYS))
+    for gains, want in ((result['gains'], result['cost']),
+                        ({'kp': 10.0, 'kd': 30.0}, result['baseline_cost'])):
+        metrics = [simulate(r.case.scenario, 'pd', gains, r.case.duration).metrics()
+                   for r in plants]
+        assert cost(metrics, WEIGHTS)['cost'] == pytest.approx(want, rel=1e-9)
+        assert error_of(metrics[0]) == metrics[0]['rms_error']  # 0.5 s: no after-transient
+
+
+def test_no_more_gain_sets_than_the_budget(tuned):
+    _, out, _ = tuned
+    report = (out / 'report.md').read_text(encoding='utf-8')
+    assert 'budget 6 gain sets' in report and 'population 3' in report
+    for figure in ('convergence.png', 'held_out.png'):
+        assert f']({figure})' in report and (out / figure).stat().st_size > 5000
+
+
+def test_gains_file_loads_into_the_controller_node(tuned, ros_env):
+    from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
+    from orthosis_ntsm.nodes.controller import ControllerNode
+    from orthosis_ntsm.ros import params as ros_params
+    _, out, result = tuned
+    ctx = rclpy.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(out / 'gains.yaml')], context=ctx,
+               domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        node = ControllerNode(context=ctx)
+        values = ros_params.read(node, CONTROLLER_SPECS)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    assert values['law'] == 'pd'
+    assert {k: values[k] for k in result['gains']} == result['gains']
+
+
+@pytest.mark.parametrize('change, fragment', [
+    ({'laws': ['ntsm', 'pid']}, 'tunes one law'),
+    ({'budget': 1}, 'budget = 1 must be an integer >= 2'),
+    ({'grid': {'kp': [1.0]}}, "'kp' is a gain: orthosis_tune chooses the gains"),
+    ({'weights': {'jerk': 1.0}}, "unknown weight 'jerk'"),
+    ({'gains': {'ki': [1.0, 2.0]}}, "'ki' is not a gain of law 'pd'"),
+    ({'samples': None}, 'needs samples'),
+])
+def test_a_bad_tuning_spec_is_one_line_exit_2(tmp_path, capsys, change, fragment):
+    spec = tmp_path / 'tune.yaml'
+    spec.write_text(yaml.safe_dump({k: v for k, v in {**SPEC, **change}.items()
+                                    if v is not None}), encoding='utf-8')
+    assert tune_cli.main([str(spec), '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / 'out').exists()
+
+
+def test_held_out_plants_differ_from_the_tuning_plants(tmp_path):
+    spec = tmp_path / 'tune.yaml'
+    spec.write_text(yaml.safe_dump(SPEC), encoding='utf-8')
+    parsed = tune_spec(load_spec(spec, TUNE_KEYS))
+    tuning = build_runs(parsed.sweep)
+    held = build_runs(parsed.sweep, parsed.held_out_seed, parsed.held_out_n)
+    inertia = {r.case.scenario.plant.inertia for r in tuning}
+    assert len(held) == 2 and not inertia & {r.case.scenario.plant.inertia for r in held}
+
+
+def test_paths_in_the_gains_header_are_the_spec(tuned):
+    spec, out, _ = tuned
+    text = (out / 'gains.yaml').read_text(encoding='utf-8')
+    assert str(spec) in text.splitlines()[0]
