@@ -34,6 +34,7 @@ DATA_FILES = [
     (os.path.join('share', PACKAGE_NAME), ['package.xml']),
     share('config', 'config/*.yaml'),
     share('config/scenarios', 'config/scenarios/*.yaml'),
+    share('config/sweeps', 'config/sweeps/*.yaml'),
     share('launch', 'launch/*.py'),
     share('msg_docs', 'msg_docs/*.md'),
 ]

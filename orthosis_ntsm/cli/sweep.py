@@ -15,6 +15,28 @@ from orthosis_ntsm.analysis.sweep_spec import build_runs, load_spec
 from orthosis_ntsm.cli.common import print_json, run_tool
 
 
+def add_run_arguments(parser: argparse.ArgumentParser, spec_help: str) -> None:
+    """Add SPEC, --out, --workers, --scheduler and --json (shared with orthosis_tune)."""
+    parser.add_argument('spec', type=Path, help=spec_help)
+    parser.add_argument('--out', type=Path, required=True, help='output folder')
+    parser.add_argument('--workers', type=int, default=None,
+                        help=f'local worker processes (default: all cores, here '
+                             f'{default_workers()})')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run on this Dask cluster, e.g. tcp://10.0.0.5:8786')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+
+
+def parse_run_arguments(parser: argparse.ArgumentParser,
+                        argv: Sequence[str] | None) -> argparse.Namespace:
+    """Parse, refusing --workers < 1; ``args.workers`` is then a count."""
+    args = parser.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        parser.error(f'--workers {args.workers} must be >= 1')
+    args.workers = default_workers() if args.workers is None else args.workers
+    return args
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser."""
     parser = argparse.ArgumentParser(
@@ -22,22 +44,12 @@ def build_parser() -> argparse.ArgumentParser:
         description='Run a sweep spec (scenarios x laws x grid x samples) offline; write '
                     'DIR/results.csv and DIR/report.md. Run again to finish an interrupted '
                     'sweep.')
-    parser.add_argument('spec', type=Path, help='sweep spec (YAML); see doc/sweeps.md')
-    parser.add_argument('--out', type=Path, required=True, help='output folder')
-    parser.add_argument('--workers', type=int, default=None,
-                        help=f'local worker processes (default: all cores, here '
-                             f'{default_workers()})')
-    parser.add_argument('--scheduler', metavar='ADDRESS',
-                        help='run on this Dask cluster, e.g. tcp://10.0.0.5:8786')
-    parser.add_argument('--json', action='store_true', help='print one JSON summary')
+    add_run_arguments(parser, 'sweep spec (YAML); see doc/sweeps.md')
     return parser
 
 
 def _main(argv: Sequence[str] | None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser.error(f'--workers {args.workers} must be >= 1')
+    args = parse_run_arguments(build_parser(), argv)
     spec = load_spec(args.spec)
     runs = build_runs(spec)
     try:
