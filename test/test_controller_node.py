@@ -212,6 +212,28 @@ def test_autostart_cannot_change_at_run_time(make_harness):
     assert not result.successful and 'start only' in result.reason
 
 
+def test_use_sim_time_cannot_change_at_run_time(make_harness):
+    # The attack: a real-time controller told use_sim_time:=true while it runs froze its
+    # ticks (no /clock) and reported OK. The change is refused with the reason, and the
+    # ticks go on at the control rate on the wall clock.
+    harness = make_harness(law='p', sim_time=False, autostart=True, state_timeout=0.05)
+    Feeder(harness)
+    harness.spin_until(lambda: harness.commands and harness.commands[-1] != 0.0, 'output')
+    client = AsyncParameterClient(harness.driver, '/ntsm_controller')
+    harness.spin_until(lambda: client.services_are_ready(), 'parameter services')
+    future = client.set_parameters([Parameter('use_sim_time', value=True)])
+    harness.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
+    result = future.result().results[0]
+    assert not result.successful
+    assert 'use_sim_time' in result.reason and 'start only' in result.reason
+    controller = harness.controller
+    assert controller.get_parameter('use_sim_time').value is False
+    assert not controller.get_clock().ros_time_is_active
+    count = len(harness.commands)
+    harness.spin_until(lambda: len(harness.commands) > count + 50, 'commands after')
+    assert controller.supervisor.state is SafetyState.ENABLED
+
+
 def test_gain_change_takes_effect_at_the_next_tick(make_harness):
     harness = make_harness(law='p', autostart=True)
     t = T0
@@ -480,3 +502,20 @@ def test_diagnostics_content(make_harness):
                 'rejected.missing_joint', 'pending_ticks', 'law'):
         assert key in values
     assert 0.5 < float(values['period_p50_ms']) < 5.0
+
+
+def test_enabled_without_commands_says_error(make_harness):
+    # Ticks frozen while joint states keep coming (here: sim time with no /clock), so
+    # the stall watchdog sees live data: the output is ENABLED but silent. /diagnostics
+    # must say ERROR, naming the reason, whatever froze the ticks.
+    harness = make_harness(law='p', autostart=True)
+    Feeder(harness)
+    controller = harness.controller
+    harness.spin_until(lambda: controller.supervisor.state is SafetyState.ENABLED, 'enabled')
+
+    def silent_error() -> bool:
+        return any(status.level == bytes([2]) and 'no command' in status.message
+                   for msg in harness.diagnostics for status in msg.status)
+    harness.spin_until(silent_error, 'ERROR for a silent enabled output')
+    assert controller.supervisor.state is SafetyState.ENABLED
+    assert harness.commands == []

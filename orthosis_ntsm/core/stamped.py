@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 from collections import deque
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from orthosis_ntsm.core.reference import carried, Sample
 
@@ -54,3 +54,30 @@ class StampBuffer:
             if stamp_ns <= t_ns:
                 return item
         return None
+
+
+def time_ns(stamp: Any) -> int:
+    """Return a builtin_interfaces Time or Duration (``sec``, ``nanosec``) as nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def setpoint_of(trajectory: Any, joint: str) -> Setpoint | None:
+    """
+    Return the setpoint for ``joint`` of a trajectory_msgs/JointTrajectory, or None.
+
+    The first point counts, at header stamp + time_from_start. It must hold a position for
+    every joint name, and velocities and accelerations for all or none (none = 0).
+    """
+    names = list(trajectory.joint_names)
+    if not trajectory.points or joint not in names:
+        return None
+    index = names.index(joint)
+    point = trajectory.points[0]
+    count = len(names)
+    if len(point.positions) != count or len(point.velocities) not in (0, count) \
+            or len(point.accelerations) not in (0, count):
+        return None
+    velocity = point.velocities[index] if len(point.velocities) else 0.0
+    acceleration = point.accelerations[index] if len(point.accelerations) else 0.0
+    t_ns = time_ns(trajectory.header.stamp) + time_ns(point.time_from_start)
+    return Setpoint(t_ns, float(point.positions[index]), float(velocity), float(acceleration))

@@ -8,18 +8,18 @@ joint state of ``joint_name`` and the reference, runs
 :class:`orthosis_ntsm.core.controllers.Controller` (position filter, velocity, law), passes the
 command through :class:`orthosis_ntsm.core.safety.SafetySupervisor` and publishes
 ``current_command`` and ``controller_state``. With ``use_sim_time`` it follows the
-lock-step pending-tick rule of doc/lockstep.md, so a lock-step run is bit-identical
-whatever order /clock, joint_states and reference arrive in; in real time a tick never
+lock-step pending-tick rule (:mod:`orthosis_ntsm.core.lockstep`); in real time a tick never
 waits, and its time on the wall clock is set by ``tick_offset`` and ``tick_spin``
 (:mod:`orthosis_ntsm.ros.ticker`). Parameter changes are validated by the core and take
-effect at the next tick.
+effect at the next tick; start-only ones (and ``use_sim_time``) are refused.
 
-A second watchdog runs on the steady (wall) clock, so it works when sim time stops: if
-neither a valid joint state nor a tick came for ``stall_timeout`` wall seconds (the
-simulator died in lock-step, so /clock stopped and the ticks with it), it latches FAULT
-(``state_stalled``) and publishes 0.0 A on ``current_command`` at the control rate on the
-steady clock until the output is re-enabled. In real time the ticks go on and the
-supervisor's own ``state_timeout`` watchdog covers data loss.
+Two watchdogs run on the steady (wall) clock (:mod:`orthosis_ntsm.core.watchdog`), so
+they work when sim time stops. If neither a valid joint state nor a tick came for
+``stall_timeout`` (the simulator died in lock-step, so /clock stopped and the ticks with
+it), FAULT (``state_stalled``) is latched and 0.0 A goes out at the control rate until the
+output is re-enabled. An enabled output that sent no command for a few periods, whatever
+the cause, says ERROR on /diagnostics. In real time the supervisor's own
+``state_timeout`` watchdog covers data loss.
 """
 
 from __future__ import annotations
@@ -55,12 +55,15 @@ from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.core.controllers import gain_names
 from orthosis_ntsm.errors import ParameterError
 from orthosis_ntsm.core.law import LawOutput
+from orthosis_ntsm.core.lockstep import PendingTicks
+from orthosis_ntsm.core.lockstep import TickDecision
 from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
 from orthosis_ntsm.core.params import CONTROLLER_PARAMS
 from orthosis_ntsm.core.params import NTSM_PARAMS
 from orthosis_ntsm.core.params import PID_PARAMS
 from orthosis_ntsm.core.params import Value
 from orthosis_ntsm.core.safety import check_safety_params
+from orthosis_ntsm.core.safety import ERROR
 from orthosis_ntsm.core.safety import JointSample
 from orthosis_ntsm.core.safety import Reason
 from orthosis_ntsm.core.safety import SAFETY_PARAMS
@@ -68,14 +71,17 @@ from orthosis_ntsm.core.safety import SafetyState
 from orthosis_ntsm.core.safety import SafetySupervisor
 from orthosis_ntsm.core.safety import STATE_STALLED
 from orthosis_ntsm.core.safety import TickStats
-from orthosis_ntsm.core.stamped import Setpoint
+from orthosis_ntsm.core.stamped import setpoint_of
 from orthosis_ntsm.core.stamped import StampBuffer
+from orthosis_ntsm.core.stamped import time_ns
 from orthosis_ntsm.core.topics import CONTROLLER_NODE
 from orthosis_ntsm.core.topics import CONTROLLER_STATE
 from orthosis_ntsm.core.topics import CURRENT_COMMAND
 from orthosis_ntsm.core.topics import ESTOP
 from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import REFERENCE
+from orthosis_ntsm.core.watchdog import silent_output
+from orthosis_ntsm.core.watchdog import StallWatchdog
 
 ENABLE_SERVICE = '~/enable'
 
@@ -121,11 +127,6 @@ REFERENCE_HOLD_AFTER = 0.1
 """Real time: a reference older than this [s] is held (theta_d fixed, derivatives 0)."""
 
 
-def stamp_ns(stamp) -> int:
-    """Return a builtin_interfaces/Time as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 def gains_of(values: Mapping[str, Value]) -> dict[str, float]:
     """Return the gains of the law named in ``values``."""
     return {name: float(values[name]) for name in gain_names(str(values['law']))}
@@ -155,6 +156,7 @@ class ControllerNode(Node):
         self._check(values, startup=True)
         self._values = values
         self._lockstep = bool(self.get_parameter('use_sim_time').value)
+        self._ticks = PendingTicks(self._lockstep)
         self._controller = make_controller(values)
         self._supervisor = SafetySupervisor(
             {name: values[name] for name in SAFETY}, joint=str(values['joint_name']),
@@ -166,18 +168,11 @@ class ControllerNode(Node):
 
         self._states = StampBuffer()
         self._references = StampBuffer()
-        self._state_seen_ns: int | None = None
-        self._reference_seen_ns: int | None = None
-        self._pending_ns: int | None = None
-        self._pending_since = 0.0
-        self._last_tick_ns: int | None = None
         self._layout = state_layout()
         self.counters = dict.fromkeys(
             ('ticks', 'repeated_ticks', 'pending_ticks', 'pending_timeouts', 'pending_abandoned',
              'reference_malformed', 'reference_held', 'stall_zero_commands'), 0)
         """Node-level counters, published in the diagnostics."""
-        self.answer_max = 0.0
-        """Longest wall time [s] from a command to the joint state after it."""
         self.last_output: LawOutput | None = None
         """Law output of the last completed tick (None when it had no data)."""
 
@@ -198,11 +193,8 @@ class ControllerNode(Node):
         self._diagnostics_due = False
         self._diagnostics_timer = diagnostics_timer(
             self, values['diagnostics_rate_hz'], self._on_diagnostics, self._steady)
-        self._state_wall: float | None = None     # monotonic time of the last valid state
-        self._tick_wall = time.monotonic()        # monotonic time of the last tick
-        self._check_wall = time.monotonic()       # monotonic time of the last stall check
+        self._watchdog = StallWatchdog(STALL_CHECK_PERIOD, time.monotonic())
         self._stall_latched = False
-        self._strikes = 0
         self._zero_timer = None
         self._stall_timer = self.create_timer(
             STALL_CHECK_PERIOD, self._on_stall_check, clock=self._steady)
@@ -228,17 +220,22 @@ class ControllerNode(Node):
     @property
     def last_state_stamp_ns(self) -> int | None:
         """Return the newest stamp [ns] of a joint state for our joint (valid or not)."""
-        return self._state_seen_ns
+        return self._ticks.state_seen_ns
 
     @property
     def last_reference_stamp_ns(self) -> int | None:
         """Return the newest stamp [ns] of a well-formed reference (accepted or not)."""
-        return self._reference_seen_ns
+        return self._ticks.reference_seen_ns
 
     @property
     def pending_tick_ns(self) -> int | None:
         """Return the time [ns] of the tick waiting for data, or None."""
-        return self._pending_ns
+        return self._ticks.pending_ns
+
+    @property
+    def answer_max(self) -> float:
+        """Return the longest wall time [s] from a command to the joint state after it."""
+        return self._watchdog.answer_max
 
     # -- parameters --------------------------------------------------------------------
 
@@ -278,7 +275,7 @@ class ControllerNode(Node):
         if values['joint_name'] != previous['joint_name']:
             self._supervisor.joint = str(values['joint_name'])
             self._states.clear()
-            self._state_seen_ns = None
+            self._ticks.forget_states()
         period = 1.0 / float(values['rate_hz'])
         self._ticker.set_timing(period, float(values['tick_offset']),
                                 float(values['tick_spin']))
@@ -307,38 +304,31 @@ class ControllerNode(Node):
         """
         now_ns = self.get_clock().now().nanoseconds
         if self._lockstep:
-            for candidate in (stamp_ns, self._state_seen_ns):
+            for candidate in (stamp_ns, self._ticks.state_seen_ns):
                 if candidate is not None and candidate > now_ns:
                     now_ns = candidate
         return now_ns / 1e9
 
     def _on_joint_state(self, msg: JointState) -> None:
-        t_ns = stamp_ns(msg.header.stamp)
+        t_ns = time_ns(msg.header.stamp)
         result = self._supervisor.on_joint_state(
             msg.name, msg.position, msg.velocity, msg.effort, t_ns / 1e9, self._now(t_ns))
         if isinstance(result, JointSample):
             self._states.add(t_ns, result)
-            wall = time.monotonic()
-            if self._state_wall is not None and self._state_wall < self._tick_wall:
-                wait = wall - self._tick_wall
-                if wait > self.answer_max:
-                    self.answer_max = wait
-            self._state_wall = wall
+            self._watchdog.saw_state(time.monotonic())
         elif result.reason == Reason.STAMP_BACKWARDS:
             self._states.clear()
         if isinstance(result, JointSample) or result.reason != Reason.MISSING_JOINT:
             # Any message for our joint, accepted or not, completes a pending tick: a bad
             # one faults the output instead of stalling the lock-step loop.
-            restarted = not isinstance(result, JointSample) \
-                and result.reason == Reason.STAMP_BACKWARDS
-            if restarted or self._state_seen_ns is None or t_ns > self._state_seen_ns:
-                self._state_seen_ns = t_ns
+            self._ticks.saw_state(t_ns, restarted=not isinstance(result, JointSample)
+                                  and result.reason == Reason.STAMP_BACKWARDS)
         self._log_events()
         self._try_complete()
 
     def _on_reference(self, msg: JointTrajectory) -> None:
         joint = str(self._values['joint_name'])
-        setpoint = self._setpoint(msg, joint)
+        setpoint = setpoint_of(msg, joint)
         if setpoint is None:
             self.counters['reference_malformed'] += 1
             if self.counters['reference_malformed'] == 1:
@@ -351,28 +341,9 @@ class ControllerNode(Node):
             setpoint.stamp_ns / 1e9, self._now())
         if refusal is None:
             self._references.add(setpoint.stamp_ns, setpoint)
-        if self._reference_seen_ns is None or setpoint.stamp_ns > self._reference_seen_ns:
-            self._reference_seen_ns = setpoint.stamp_ns
+        self._ticks.saw_reference(setpoint.stamp_ns)
         self._log_events()
         self._try_complete()
-
-    @staticmethod
-    def _setpoint(msg: JointTrajectory, joint: str) -> Setpoint | None:
-        """Return the first point's setpoint for ``joint``, or None if malformed."""
-        if not msg.points or joint not in msg.joint_names:
-            return None
-        index = list(msg.joint_names).index(joint)
-        point = msg.points[0]
-        count = len(msg.joint_names)
-        if len(point.positions) != count or len(point.velocities) not in (0, count) \
-                or len(point.accelerations) not in (0, count):
-            return None
-        velocity = point.velocities[index] if len(point.velocities) else 0.0
-        acceleration = point.accelerations[index] if len(point.accelerations) else 0.0
-        t_ns = stamp_ns(msg.header.stamp) + (point.time_from_start.sec * 1_000_000_000
-                                             + point.time_from_start.nanosec)
-        return Setpoint(t_ns, float(point.positions[index]), float(velocity),
-                        float(acceleration))
 
     def _on_estop(self, msg: Bool) -> None:
         self._supervisor.set_estop(bool(msg.data), self._now())
@@ -395,49 +366,35 @@ class ControllerNode(Node):
         # itself busy (a long callback, the scheduler) the newest joint state is judged,
         # not the one from before the pause, which would look stale.
         self._take_inputs()
-        if self._lockstep and (t_ns == self._pending_ns or self._repeated(t_ns)):
-            # The ticker ignores a /clock value published again, but fires on any jump
-            # back; a jump back into ticks already handled (a stale /clock, not a restart
-            # from time_origin) gives no second command: one command per period, always.
+        # The ticker ignores a /clock value published again, but fires on any jump back;
+        # a jump back into ticks already handled (a stale /clock, not a restart from
+        # time_origin) gives no second command: one command per period, always.
+        decision = self._ticks.tick(t_ns, round(1e9 * self._controller.dt), time.monotonic())
+        self.counters['pending_abandoned'] = self._ticks.abandoned
+        if decision is TickDecision.REPEATED:
             self.counters['repeated_ticks'] += 1
-            return
-        if self._pending_ns is not None:
-            self.counters['pending_abandoned'] += 1
-            self._pending_ns = None
-        if self._lockstep and not self._ready(t_ns):
-            self._pending_ns = t_ns
-            self._pending_since = time.monotonic()
+        elif decision is TickDecision.PENDING:
             self.counters['pending_ticks'] += 1
-            return
-        self._complete(t_ns)
+        else:
+            self._complete(t_ns)
 
     def _take_inputs(self) -> None:
         """Handle the joint states and references delivered but not yet dispatched."""
         drain(self._state_sub, self._on_joint_state)
         drain(self._reference_sub, self._on_reference)
 
-    def _repeated(self, t_ns: int) -> bool:
-        """Return True when ``t_ns`` is a tick already handled (not a restarted sim time)."""
-        last = self._last_tick_ns
-        return last is not None and last - 2 * round(1e9 * self._controller.dt) <= t_ns <= last
-
-    def _ready(self, t_ns: int) -> bool:
-        """Return True when a joint state and a reference stamped >= ``t_ns`` arrived."""
-        return (self._state_seen_ns is not None and self._state_seen_ns >= t_ns
-                and self._reference_seen_ns is not None and self._reference_seen_ns >= t_ns)
-
     def _try_complete(self) -> None:
-        if self._pending_ns is not None and self._ready(self._pending_ns):
-            t_ns, self._pending_ns = self._pending_ns, None
+        t_ns = self._ticks.take_ready()
+        if t_ns is not None:
             self._complete(t_ns)
 
     def _complete(self, t_ns: int) -> None:
         """Run one control step for the tick at ``t_ns`` and publish its outputs."""
         now = t_ns / 1e9
-        nominal = self._controller.dt
-        dt = nominal if self._last_tick_ns is None else (t_ns - self._last_tick_ns) / 1e9
-        self._last_tick_ns = t_ns
-        self._tick_wall = time.monotonic()
+        dt = self._ticks.ran(t_ns)
+        if dt is None:
+            dt = self._controller.dt
+        self._watchdog.ticked(time.monotonic())
         if self._lockstep:
             sample = self._states.at_or_before(t_ns)
             setpoint = self._references.at_or_before(t_ns)
@@ -498,30 +455,12 @@ class ControllerNode(Node):
         return self._stall_latched
 
     def _on_stall_check(self) -> None:
-        """
-        Latch FAULT when neither a valid joint state nor a tick came for ``stall_timeout``.
-
-        Wall time. A tick pending for its reference (the joint state for it is in) is not
-        judged: the simulator did answer, and in lock-step nothing moves meanwhile. In real
-        time the ticks go on, so this never fires there; ``state_timeout`` covers it.
-        """
-        now = time.monotonic()
-        gap, self._check_wall = now - self._check_wall, now
+        """Latch FAULT when neither a valid joint state nor a tick came for ``stall_timeout``."""
         timeout = float(self._values['stall_timeout'])
-        if self._state_wall is None or gap > max(3.0 * STALL_CHECK_PERIOD, 0.5 * timeout):
-            return  # no data yet, or this process itself was paused: cannot judge
-        if self._pending_ns is not None and self._state_seen_ns is not None \
-                and self._state_seen_ns >= self._pending_ns:
-            self._strikes = 0
-            return  # the simulator answered; the pending tick waits for its reference
-        quiet = now - max(self._state_wall, self._tick_wall)
-        if quiet <= timeout or self._supervisor.state is not SafetyState.ENABLED:
-            self._strikes = 0
-            return
-        self._strikes += 1
-        if self._strikes < 2:
-            return  # once more, after the executor has taken any message already waiting
-        if not self._supervisor.trip(
+        quiet = self._watchdog.check(
+            time.monotonic(), timeout, self._supervisor.state is SafetyState.ENABLED,
+            self._ticks.answered())
+        if quiet is None or not self._supervisor.trip(
                 STATE_STALLED, f'no joint state for {quiet:.4f} s of wall time after the '
                                f'last command (stall_timeout {timeout:g} s)'):
             return
@@ -541,7 +480,7 @@ class ControllerNode(Node):
             self._zero_timer = None
             return
         period = 1.0 / float(self._values['rate_hz'])
-        if time.monotonic() - self._tick_wall > 1.5 * period:
+        if time.monotonic() - self._watchdog.tick_wall > 1.5 * period:
             self._publish_zero()
 
     def _publish_zero(self) -> None:
@@ -551,9 +490,8 @@ class ControllerNode(Node):
     # -- diagnostics and logging -------------------------------------------------------
 
     def _on_diagnostics(self) -> None:
-        if self._pending_ns is not None and \
-                time.monotonic() - self._pending_since > PENDING_TIMEOUT:
-            t_ns, self._pending_ns = self._pending_ns, None
+        t_ns = self._ticks.take_overdue(time.monotonic(), PENDING_TIMEOUT)
+        if t_ns is not None:
             self.counters['pending_timeouts'] += 1
             self.get_logger().warning(
                 f'tick at {t_ns / 1e9:.6f} s waited {PENDING_TIMEOUT:g} s for '
@@ -575,13 +513,19 @@ class ControllerNode(Node):
     def diagnostics_message(self) -> DiagnosticArray:
         """Return the DiagnosticArray of the safety layer and the control loop."""
         report = self._supervisor.diagnostics(self._now())
+        level, message = report.level, report.message
+        silent = silent_output(
+            self._supervisor.state is SafetyState.ENABLED, time.monotonic(),
+            self._watchdog.tick_wall, self._controller.dt, float(self._values['stall_timeout']))
+        if silent is not None:
+            level, message = ERROR, f'{silent}; {message}'
         values = list(report.values) + list(self.counters.items()) + [
             ('law', self._values['law']), ('rate_hz', f"{self._values['rate_hz']:g}"),
             ('joint_name', self._values['joint_name']),
             ('clock', 'sim time' if self._lockstep else 'system'),
             ('answer_max_ms', f'{self.answer_max * 1e3:.3f}'),
             ('stall_timeout_s', f"{self._values['stall_timeout']:g}")]
-        return status_array(self, 'safety', report.level, report.message,
+        return status_array(self, 'safety', level, message,
                             str(self._values['joint_name']), values)
 
     def _log_events(self) -> None:

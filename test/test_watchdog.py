@@ -1,0 +1,80 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""The controller's wall-clock watchdogs: stalled inputs, and an enabled output gone silent."""
+
+import pytest
+
+from orthosis_ntsm.core.watchdog import COMMAND_GAP_PERIODS, silent_output, StallWatchdog
+
+CHECK = 0.005
+TIMEOUT = 0.03
+
+
+def checked(dog: StallWatchdog, start: float, until: float, enabled: bool = True,
+            answered: bool = False) -> list[tuple[float, float]]:
+    """Run the checks every CHECK s from ``start`` to ``until``; return (time, quiet) trips."""
+    trips = []
+    steps = round((until - start) / CHECK)
+    for k in range(1, steps + 1):
+        now = start + k * CHECK
+        quiet = dog.check(now, TIMEOUT, enabled, answered)
+        if quiet is not None:
+            trips.append((now, quiet))
+    return trips
+
+
+def test_a_stall_trips_on_the_second_check_past_the_timeout():
+    dog = StallWatchdog(CHECK, now=0.0)
+    dog.saw_state(0.0)
+    dog.ticked(0.0)
+    trips = checked(dog, 0.0, 0.1)
+    # quiet > 30 ms first at 35 ms; seen twice in a row, so the fault comes at 40 ms
+    assert trips[0] == (pytest.approx(0.040), pytest.approx(0.040))
+
+
+def test_no_judgement_before_data_while_answered_or_disabled():
+    dog = StallWatchdog(CHECK, now=0.0)
+    assert checked(dog, 0.0, 0.1) == []                       # no joint state yet
+    dog.saw_state(0.1)
+    assert checked(dog, 0.1, 0.3, answered=True) == []        # pending for its reference
+    assert checked(dog, 0.3, 0.5, enabled=False) == []
+
+
+def test_a_pause_of_the_process_itself_is_not_a_stall():
+    dog = StallWatchdog(CHECK, now=0.0)
+    dog.saw_state(0.0)
+    assert dog.check(0.005, TIMEOUT, True, False) is None
+    assert dog.check(0.100, TIMEOUT, True, False) is None     # the check itself came late
+    assert dog.check(0.105, TIMEOUT, True, False) is None     # first strike
+    assert dog.check(0.110, TIMEOUT, True, False) == pytest.approx(0.110)
+
+
+def test_fresh_data_resets_the_strikes():
+    dog = StallWatchdog(CHECK, now=0.0)
+    dog.saw_state(0.0)
+    assert checked(dog, 0.0, 0.035) == []                     # one strike at 35 ms
+    dog.saw_state(0.036)
+    assert checked(dog, 0.035, 0.070) == []
+
+
+def test_answer_time_is_the_longest_wait_from_a_tick_to_the_next_state():
+    dog = StallWatchdog(CHECK, now=0.0)
+    dog.saw_state(0.0)
+    dog.ticked(1.0)
+    dog.saw_state(1.002)
+    dog.ticked(2.0)
+    dog.saw_state(2.001)
+    dog.saw_state(2.009)                                      # not an answer to a tick
+    assert dog.answer_max == pytest.approx(0.002)
+
+
+def test_an_enabled_output_without_commands_is_named():
+    period = 1e-3
+    limit = COMMAND_GAP_PERIODS * period
+    assert silent_output(True, 10.0 + limit * 0.9, 10.0, period, 0.0) is None
+    why = silent_output(True, 10.0 + limit * 1.5, 10.0, period, 0.0)
+    assert why is not None and 'no command' in why and 'enabled' in why
+    assert silent_output(False, 20.0, 10.0, period, 0.0) is None      # not enabled
+    # the node's own stall tolerance, when longer, sets the limit
+    assert silent_output(True, 10.1, 10.0, period, stall_timeout=0.2) is None
+    assert silent_output(True, 10.3, 10.0, period, stall_timeout=0.2) is not None
