@@ -22,27 +22,23 @@ whole, resistive otherwise), else from the manifest's scenario.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import json
-import math
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from orthosis_ntsm.bag import manifest as run_manifest
+from orthosis_ntsm.bag.manifest import GAIN_NAMES
 from orthosis_ntsm.bag.reader import bag_info, read_series, TopicSeries
 from orthosis_ntsm.core.bounds import finite_time_bounds
 from orthosis_ntsm.errors import BagError, OrthosisError, ParameterError
 from orthosis_ntsm.core.metrics import chattering, max_abs, rms, tracking_metrics
-from orthosis_ntsm.core.params import LAWS, NTSM_PARAMS, PID_PARAMS, validated
+from orthosis_ntsm.core.params import NTSM_PARAMS, PID_PARAMS, validated
 from orthosis_ntsm.core.reference import carried
 from orthosis_ntsm.core.topics import (CONTROLLER_STATE, CURRENT_COMMAND, DEFAULT_JOINT,
                                        HUMAN_TORQUE, JOINT_STATES, REFERENCE)
 
 NTSM_NAMES = tuple(spec.name for spec in NTSM_PARAMS)
-PID_NAMES = tuple(spec.name for spec in PID_PARAMS)
-GAIN_NAMES = NTSM_NAMES + PID_NAMES
-CONTROLLER_NODE = 'ntsm_controller'
-SIM_NODE = 'orthosis_sim'
 REQUIRED = (JOINT_STATES, REFERENCE)
 
 WINDOW_THRESHOLD = 0.05
@@ -112,100 +108,13 @@ def resolve_bag(path: str | Path) -> Path:
     return path
 
 
-def find_manifest(bag: Path) -> Path | None:
-    """Return the run manifest next to the bag (DIR/manifest.json for DIR/bag), if any."""
-    folder = bag if bag.is_dir() else bag.parent
-    for candidate in (folder / 'manifest.json', folder.parent / 'manifest.json'):
-        if candidate.is_file():
-            return candidate
-    return None
-
-
-def load_manifest(path: Path) -> dict[str, Any]:
-    """Return the manifest's JSON object; raise BagError naming the file when unreadable."""
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        raise BagError(f'{path}: unreadable run manifest ({err})') from None
-    if not isinstance(data, dict):
-        raise BagError(f'{path}: run manifest is not a JSON object')
-    return data
-
-
-def _node_params(manifest: Mapping[str, Any], node: str) -> dict[str, Any]:
-    """
-    Return the parameters of ``node`` (any namespace) from the manifest, or {}.
-
-    The runner writes them under ``parameters`` keyed by the node's full name; a
-    ``nodes`` entry holding the values directly is read too.
-    """
-    result: dict[str, Any] = {}
-    for section in ('nodes', 'parameters'):
-        entries = manifest.get(section) or {}
-        if not isinstance(entries, dict):
-            continue
-        for name, params in entries.items():
-            if str(name).rstrip('/').rsplit('/', 1)[-1] == node and isinstance(params, dict):
-                inner = params.get('parameters')
-                result.update(inner if isinstance(inner, dict) else params)
-    return result
-
-
-def _number(value: Any) -> float | None:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        return None
-    return number if math.isfinite(number) else None
-
-
-def manifest_law(manifest: Mapping[str, Any]) -> str | None:
-    """Return the control law of the run (ntsm, pid, pi, pd, p), or None."""
-    for value in (manifest.get('controller'), manifest.get('law'),
-                  _node_params(manifest, CONTROLLER_NODE).get('law')):
-        if isinstance(value, dict):
-            value = value.get('law')
-        if isinstance(value, str) and value in LAWS:
-            return value
-    return None
-
-
-def manifest_gains(manifest: Mapping[str, Any]) -> dict[str, float]:
-    """Return the controller's gains recorded in the manifest (NTSM and PID names)."""
-    params = _node_params(manifest, CONTROLLER_NODE)
-    gains = {name: _number(params.get(name)) for name in GAIN_NAMES}
-    return {name: value for name, value in gains.items() if value is not None}
-
-
-def manifest_settings(manifest: Mapping[str, Any]) -> dict[str, Any]:
-    """Return the controller node's parameters other than gains (filters, limit, ...)."""
-    return {k: v for k, v in _node_params(manifest, CONTROLLER_NODE).items()
-            if k not in GAIN_NAMES}
-
-
-def manifest_scenario(manifest: Mapping[str, Any]) -> str | None:
-    """Return the scenario name or path of the run, or None."""
-    value = manifest.get('scenario')
-    if isinstance(value, dict):
-        value = value.get('name') or value.get('path')
-    if not value:
-        value = _node_params(manifest, SIM_NODE).get('scenario')
-    return str(value) if value else None
-
-
 def _scenario_windows(manifest: Mapping[str, Any]) -> list[tuple[float, float, str]] | None:
     """Return the (start, end, kind) effort windows of the manifest's scenario, in sim time."""
-    value = manifest.get('scenario')
-    if isinstance(value, dict) and isinstance(value.get('windows'), list):
-        try:
-            return [(float(w['start']), float(w['end']), str(w['kind']))
-                    for w in value['windows']]
-        except (KeyError, TypeError, ValueError):
-            pass
-    candidates = [manifest_scenario(manifest)]
-    if isinstance(value, dict) and value.get('path'):
-        candidates.insert(0, str(value['path']))
-    for name in filter(None, candidates):
+    windows = run_manifest.recorded_windows(manifest)
+    if windows is not None:
+        return windows
+    for name in filter(None, (run_manifest.scenario_path(manifest),
+                              run_manifest.scenario(manifest))):
         try:
             from orthosis_sim.scenario import load_scenario
             scenario = load_scenario(name)
@@ -371,8 +280,8 @@ def _resolve_gains(run: Run, cli_gains: Mapping[str, float]) -> None:
         raise ParameterError(f'unknown gain {unknown[0]!r}; expected one of '
                              + ', '.join(GAIN_NAMES))
     validated(NTSM_PARAMS, {k: v for k, v in cli_gains.items() if k in NTSM_NAMES})
-    validated(PID_PARAMS, {k: v for k, v in cli_gains.items() if k in PID_NAMES})
-    from_manifest = manifest_gains(run.manifest) if run.manifest else {}
+    validated(PID_PARAMS, {k: v for k, v in cli_gains.items() if k not in NTSM_NAMES})
+    from_manifest = run_manifest.gains(run.manifest) if run.manifest else {}
     run.gains = {**from_manifest, **cli_gains}
     sources = [name for name, used in (('manifest', from_manifest),
                                        ('command line', cli_gains)) if used]
@@ -432,13 +341,14 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
               e_dot=aligned['theta_d_dot'] - aligned['theta_dot'], t0_stamp=t0,
               notes=list(aligned['notes']),
               counts={name: len(s.log_time) for name, s in series.items()})
-    manifest_path = Path(manifest) if manifest else find_manifest(bag)
+    manifest_path = Path(manifest) if manifest else run_manifest.find(bag)
     if manifest_path is not None:
-        run.manifest = load_manifest(manifest_path)
+        run.manifest = run_manifest.load(manifest_path)
         run.manifest_path = str(manifest_path)
-        run.law = manifest_law(run.manifest)
-        run.scenario = manifest_scenario(run.manifest)
-        run.current_limit = _number(manifest_settings(run.manifest).get('current_limit'))
+        run.law = run_manifest.law(run.manifest)
+        run.scenario = run_manifest.scenario(run.manifest)
+        run.current_limit = run_manifest.number(
+            run_manifest.settings(run.manifest).get('current_limit'))
     else:
         run.notes.append('no run manifest next to the bag')
     period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
@@ -465,7 +375,7 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
     elif run.manifest is not None:
         windows = _scenario_windows(run.manifest)
         if windows is not None:
-            origin = _number(_node_params(run.manifest, SIM_NODE).get('time_origin'))
+            origin = run_manifest.time_origin(run.manifest)
             shift = (t0 - origin) if origin is not None and origin >= 0.0 else 0.0
             run.windows = [(a - shift, b - shift, k) for a, b, k in windows
                            if b - shift > 0.0 and a - shift < t[-1]]

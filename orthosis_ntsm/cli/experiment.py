@@ -303,8 +303,8 @@ def run(args: argparse.Namespace) -> int:
     session = Session(args, specs, node_env(domain_id), log_dir, duration, _log)
     code = session.run(manifest)
     manifest['end_time'] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-    runner_manifest.write(args.out / 'manifest.json', manifest)
-    _log(f'wrote {args.out / "manifest.json"}')
+    runner_manifest.write(args.out / runner_manifest.FILE_NAME, manifest)
+    _log(f'wrote {args.out / runner_manifest.FILE_NAME}')
     if code == 0:
         runner_manifest.print_summary(args.out / 'bag', scenario, _log)
     return code

@@ -51,12 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _settings(run) -> dict[str, Any]:
     """Return the recorded controller settings the core Controller accepts."""
-    from orthosis_ntsm.analysis.score import manifest_settings
+    from orthosis_ntsm.bag import manifest as run_manifest
     if run.manifest is None:
         return {}
     names = {spec.name: spec for spec in CONTROLLER_PARAMS if spec.name != 'law'}
     out = {}
-    for name, value in manifest_settings(run.manifest).items():
+    for name, value in run_manifest.settings(run.manifest).items():
         spec = names.get(name)
         if spec is None:
             continue
@@ -111,9 +111,8 @@ def _resimulate(run, law: str, gains: Mapping[str, float]) -> dict[str, Any]:
     from orthosis_ntsm.core.controllers import gain_names
     if not run.scenario:
         raise ScenarioError(f'{run.bag}: no scenario in a run manifest: cannot --resimulate')
-    name = run.scenario
-    if isinstance(run.manifest.get('scenario'), dict) and run.manifest['scenario'].get('path'):
-        name = run.manifest['scenario']['path']
+    from orthosis_ntsm.bag import manifest as run_manifest
+    name = run_manifest.scenario_path(run.manifest) or run.scenario
     own = {k: v for k, v in gains.items() if k in gain_names(law)}
     result = simulate(name, law, own, duration=float(run.t[-1]) + float(run.t[1] - run.t[0]))
     metrics = result.metrics()

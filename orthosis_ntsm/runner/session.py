@@ -21,6 +21,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from orthosis_ntsm.bag import manifest as run_manifest
 from orthosis_ntsm.runner.graph import Link
 from orthosis_ntsm.runner.graph import make_executor
 from orthosis_ntsm.runner.graph import RunError
@@ -30,11 +31,15 @@ from orthosis_ntsm.runner.procs import NodeSpec
 from orthosis_ntsm.runner.procs import stop
 from orthosis_ntsm.ros.diagnostics import DIAGNOSTICS
 from orthosis_ntsm.core.topics import CLOCK
+from orthosis_ntsm.core.topics import CONTROLLER_NODE
 from orthosis_ntsm.core.topics import CONTROLLER_STATE
 from orthosis_ntsm.core.topics import CURRENT_COMMAND
 from orthosis_ntsm.core.topics import HUMAN_TORQUE
 from orthosis_ntsm.core.topics import JOINT_STATES
+from orthosis_ntsm.core.topics import RECORDER_NODE
 from orthosis_ntsm.core.topics import REFERENCE
+from orthosis_ntsm.core.topics import SIM_NODE
+from orthosis_ntsm.core.topics import TRAJECTORY_NODE
 
 STALL_LIMIT = 30.0
 """A lock-step run whose simulated time does not move for this many wall seconds fails."""
@@ -54,8 +59,8 @@ def expected_links(namespace: str, lockstep: bool,
     def topic(name: str) -> str:
         return name if name.startswith('/') else f'{ns}/{name}'
 
-    sim, ctl, traj, rec = (node('orthosis_sim'), node('ntsm_controller'),
-                           node('trajectory_publisher'), node('bag_recorder'))
+    sim, ctl, traj, rec = (node(SIM_NODE), node(CONTROLLER_NODE), node(TRAJECTORY_NODE),
+                           node(RECORDER_NODE))
     links = [Link(topic(JOINT_STATES), sim, ctl), Link(topic(REFERENCE), traj, ctl),
              Link(topic(CURRENT_COMMAND), ctl, sim)]
     for name, publisher in ((JOINT_STATES, sim), (REFERENCE, traj), (CURRENT_COMMAND, ctl),
@@ -168,7 +173,7 @@ class Session:
                                         GRAPH_TIMEOUT)
         self.log(f'graph connected in {took:.2f} s ({len(links)} links)')
         manifest['graph_connect_s'] = took
-        manifest['parameters'] = self.parameters(executor)
+        manifest[run_manifest.PARAMETERS] = self.parameters(executor)
         message = self.node.start_sim(executor, sim_fqn)
         wall_start = time.monotonic()
         self.log(message)
@@ -182,7 +187,7 @@ class Session:
         manifest['realtime_factor'] = self.duration / wall if wall > 0 else None
         self.log(f'done: {self.duration:g} s simulated in {wall:.2f} s wall '
                  f'({self.duration / wall:.2f}x real time)')
-        manifest['parameters'].update(self.parameters(executor))
+        manifest[run_manifest.PARAMETERS].update(self.parameters(executor))
         if self._status is not None:
             manifest['simulator_status'] = dict(self._status)   # steps, stalls, waits, ...
         return 0
