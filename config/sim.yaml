@@ -19,6 +19,8 @@
     stall_timeout: 0.2
     # lockstep: hold a command while the recorder (recorder_progress) is more than this much sim time behind, so a recorder short of CPU loses nothing; 0 = never wait [s]; [0, 60] s
     recorder_lead: 0.0
+    # publish the plant's exact angle and velocity instead of the scenario's encoder and drive velocity (the reference case); true or false; read at start only
+    ideal_sensing: false
     # joint name written into joint_states; any; read at start only
     joint_name: 'knee'
     # rate of /diagnostics (steady clock); one also goes out at start and at the end [Hz]; [0.1, 100] Hz

@@ -16,9 +16,10 @@ import json
 import math
 from pathlib import Path
 import subprocess
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import orthosis_ntsm
+from orthosis_ntsm.core.params import CONTROLLER_PARAMS, defaults
 from orthosis_ntsm.core.params import LAWS
 from orthosis_ntsm.core.params import NTSM_PARAMS
 from orthosis_ntsm.core.params import PID_PARAMS
@@ -47,6 +48,20 @@ def git_describe() -> str:
     return done.stdout.strip() if done.returncode == 0 and done.stdout.strip() else 'unknown'
 
 
+def sensing_of(scenario: Any, params: Sequence[tuple[str, str, str]]) -> dict[str, Any]:
+    """
+    Return what the controller was given: the sensor, and where its velocity came from.
+
+    ``params`` are the runner's ``(node, name, value)`` overrides; without one the
+    controller estimates velocity with its default estimator, unless sensing is ideal.
+    """
+    given = {name: value for key, name, value in params if key == 'controller'}
+    estimate = given.get('estimate_velocity', 'false' if scenario.encoder.ideal else 'true')
+    source = (given.get('velocity_estimator', defaults(CONTROLLER_PARAMS)['velocity_estimator'])
+              if estimate.lower() == 'true' else 'joint_states')
+    return {**scenario.sensing(), 'controller_velocity': source}
+
+
 def start_manifest(args: argparse.Namespace, scenario: Any, duration: float,
                    domain_id: int) -> dict[str, Any]:
     """Return the manifest fields known before the run starts."""
@@ -60,6 +75,7 @@ def start_manifest(args: argparse.Namespace, scenario: Any, duration: float,
         'mode': args.mode,
         'duration': duration,
         'controller': args.controller,
+        'sensing': sensing_of(scenario, args.param),
         'namespace': args.namespace or '/',
         'params_cli': [f'{key}.{name}:={value}' for key, name, value in args.param],
         'rt_priority': args.rt_priority,

@@ -106,6 +106,9 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
               'lockstep: hold a command while the recorder (recorder_progress) is more than '
               'this much sim time behind, so a recorder short of CPU loses nothing; 0 = '
               'never wait', low=0.0, high=60.0),
+    ParamSpec('ideal_sensing', False, '',
+              "publish the plant's exact angle and velocity instead of the scenario's "
+              'encoder and drive velocity (the reference case)', read_only=True),
     ParamSpec('joint_name', DEFAULT_JOINT, '', 'joint name written into joint_states',
               read_only=True),
     ParamSpec('diagnostics_rate_hz', 2.0, 'Hz',
