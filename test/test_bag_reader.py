@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from orthosis_ntsm.bag.reader import bag_info, iter_raw, read_series
-from orthosis_ntsm.bag.writer import (BagWriter, CONTROLLER_STATE_LABELS, jazzy_typestore,
-                                      sample_messages)
+from bag_samples import CONTROLLER_STATE_LABELS, sample_messages
+from orthosis_ntsm.bag.writer import BagWriter, jazzy_typestore
 from orthosis_ntsm.errors import BagError
 from orthosis_ntsm.core.topics import CONTRACT
 

@@ -16,7 +16,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from orthosis_ntsm.bag.reader import bag_info, read_series
-from orthosis_ntsm.bag.writer import BagWriter, sample_messages
+from bag_samples import sample_messages
+from orthosis_ntsm.bag.writer import BagWriter
 from orthosis_ntsm.errors import BagError
 from orthosis_ntsm.cli.recover import main, recover
 from orthosis_ntsm.core.topics import CONTRACT
@@ -27,7 +28,8 @@ REPO = Path(__file__).resolve().parent.parent
 # current_command carries the message index, so gaps can be seen.
 WRITER = """
 import struct, sys, time
-from orthosis_ntsm.bag.writer import BagWriter, sample_messages
+from bag_samples import sample_messages
+from orthosis_ntsm.bag.writer import BagWriter
 from orthosis_ntsm.core.topics import CONTRACT
 bag = BagWriter(sys.argv[1], sys.argv[2])
 bag.open()
@@ -53,7 +55,7 @@ while True:
 
 def run_and_kill(path: Path, storage: str) -> int:
     """Start the writer, SIGKILL it 2-3 s after it is ready; return the kill time [ns]."""
-    env = dict(os.environ, PYTHONPATH=str(REPO))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join((str(REPO), str(REPO / 'test'))))
     proc = subprocess.Popen([sys.executable, '-c', WRITER, str(path), storage],
                             stdout=subprocess.PIPE, env=env, text=True)
     try:

@@ -12,7 +12,8 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 import yaml
 
 from orthosis_ntsm.bag.reader import bag_info, read_series
-from orthosis_ntsm.bag.writer import BagWriter, CLOSED_KEY, sample_messages
+from bag_samples import sample_messages
+from orthosis_ntsm.bag.writer import BagWriter, CLOSED_KEY
 from orthosis_ntsm.errors import BagError, ParameterError
 from orthosis_ntsm.core.topics import CONTRACT
 
