@@ -24,6 +24,7 @@ from rosbags.highlevel import AnyReader
 
 from orthosis_ntsm.bag.reader import read_series
 from orthosis_ntsm.bag.writer import BagWriter
+from orthosis_ntsm.core.node_params import STORAGES
 from orthosis_ntsm.core.topics import CONTRACT
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
-        for storage in ('mcap', 'sqlite3'):
+        for storage in STORAGES:
             path = Path(tmp) / f'bench_{storage}'
             start = time.perf_counter()
             messages = write_bag(path, storage, args.duration, args.rate)

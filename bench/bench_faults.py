@@ -28,6 +28,10 @@ sys.path.insert(0, str(HERE.parent))
 
 import test_fault_injection as cases  # noqa: E402
 
+from orthosis_ntsm.core.topics import CONTROLLER_NODE  # noqa: E402
+from orthosis_ntsm.core.topics import RECORDER_NODE  # noqa: E402
+from orthosis_ntsm.core.topics import SIM_NODE  # noqa: E402
+from orthosis_ntsm.core.topics import TRAJECTORY_NODE  # noqa: E402
 from orthosis_ntsm.ros.env import localhost_env  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_faults.json'
@@ -152,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                               and r['recovered'] >= r['sent_1s_before_kill'],
                               f"recovered {r['recovered']} of {r['sent']} (needed "
                               f"{r['sent_1s_before_kill']}: all up to 1 s before the kill)"))
-    victims = ['ntsm_controller', 'orthosis_sim', 'trajectory_publisher', 'bag_recorder']
+    victims = [CONTROLLER_NODE, SIM_NODE, TRAJECTORY_NODE, RECORDER_NODE]
     bags = []
     for _ in range(max(1, args.repeat - 1)):
         victim = rnd.choice(victims)
@@ -165,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
                                  f"exit {r['exit_code']}, names {v}: {r['names_node']}, "
                                  f"orphans {len(r['orphans'])}, bag kept with "
                                  f"{r['bag_messages']} messages"))
-        if result and victim != 'bag_recorder':
+        if result and victim != RECORDER_NODE:
             bags.append(result['bag'])
     if bags:
         bench.case('corrupt bag (recorded MCAP truncated to 2/3) scored',

@@ -21,6 +21,7 @@ from typing import Callable
 import numpy as np
 
 from orthosis_ntsm.core.safety import SafetySupervisor
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
 
 DEFAULT_JSON = Path(__file__).resolve().parent / 'results' / 'bench_safety.json'
 
@@ -51,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     sup = SafetySupervisor()
-    names, position, velocity, effort = ['knee'], [1.0], [0.1], []
+    names, position, velocity, effort = [DEFAULT_JOINT], [1.0], [0.1], []
     sup.on_joint_state(names, position, velocity, effort, 0.0, 0.0)
     ok, message = sup.enable(True, 0.0)
     if not ok:

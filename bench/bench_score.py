@@ -29,6 +29,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
 from orthosis_ntsm.analysis.score import score_bag
+from orthosis_ntsm.core.node_params import STORAGES
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_score.json'
@@ -69,13 +71,13 @@ def write_contract_bag(path: Path, seconds: float, storage: str) -> int:
             msgs = (
                 ('/clock', types['rosgraph_msgs/msg/Clock'](clock=stamp)),
                 ('/joint_states', types['sensor_msgs/msg/JointState'](
-                    header=header(stamp=stamp, frame_id=''), name=['knee'],
+                    header=header(stamp=stamp, frame_id=''), name=[DEFAULT_JOINT],
                     position=np.array([theta]), velocity=np.array([math.cos(t - 1.0) / 2]),
                     effort=np.array([0.5]))),
                 ('/human_torque', types['std_msgs/msg/Float64'](
                     data=2.0 if 20.0 < t < 25.0 else 0.0)),
                 ('/reference', types['trajectory_msgs/msg/JointTrajectory'](
-                    header=header(stamp=stamp, frame_id=''), joint_names=['knee'],
+                    header=header(stamp=stamp, frame_id=''), joint_names=[DEFAULT_JOINT],
                     points=[point(positions=np.array([theta_d]),
                                   velocities=np.array([math.pi / 6 * math.cos(t - 1.0)]),
                                   accelerations=np.array([-math.pi / 6 * math.sin(t - 1.0)]),
@@ -104,7 +106,7 @@ def main() -> int:
     """Run the bench, print the figures and write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0)
-    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--storage', choices=STORAGES, default=STORAGES[0])
     parser.add_argument('--repeat', type=int, default=3)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:

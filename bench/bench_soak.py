@@ -40,11 +40,12 @@ from baseline import platform_facts, steal_seconds  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from ros_helpers import children_of, cmdline, executable, rss_kib, SpunNode  # noqa: E402
 
+from orthosis_ntsm.core.topics import GRAPH_NODES  # noqa: E402
 from orthosis_ntsm.ros.diagnostics import values_of  # noqa: E402
 from orthosis_ntsm.ros.env import localhost_env  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_soak.json'
-NODES = ('orthosis_sim', 'ntsm_controller', 'trajectory_publisher', 'bag_recorder')
+NODES = GRAPH_NODES
 GROWTH_TARGET = 0.10
 LATE_RUN = 2
 """Consecutive late ticks that make a 'run of late ticks'."""

@@ -21,6 +21,8 @@ from launch_ros.actions import Node
 
 from orthosis_ntsm.cli.experiment import build_parser
 from orthosis_ntsm.cli.experiment import node_specs
+from orthosis_ntsm.core.node_params import SIM_MODES
+from orthosis_ntsm.core.params import LAWS
 
 PACKAGE = 'orthosis_ntsm'
 
@@ -52,10 +54,10 @@ def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='dummy',
                               description='scenario name or path'),
-        DeclareLaunchArgument('mode', default_value='lockstep',
-                              description='lockstep or realtime'),
-        DeclareLaunchArgument('law', default_value='ntsm',
-                              description='ntsm, pid, pi, pd or p'),
+        DeclareLaunchArgument('mode', default_value=SIM_MODES[0],
+                              description=' or '.join(SIM_MODES)),
+        DeclareLaunchArgument('law', default_value=LAWS[0],
+                              description='one of ' + ', '.join(LAWS)),
         DeclareLaunchArgument('duration', default_value='0.0',
                               description='simulated seconds; 0 = until Ctrl-C'),
         DeclareLaunchArgument('namespace', default_value='',

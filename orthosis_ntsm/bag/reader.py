@@ -28,6 +28,7 @@ from orthosis_ntsm.bag import cdr
 from orthosis_ntsm.bag.storage import Channel, MCAP_MAGIC, RawBag, scan_mcap, scan_sqlite
 from orthosis_ntsm.bag.storage import SQLITE_MAGIC
 from orthosis_ntsm.bag.writer import CLOSED_KEY, jazzy_typestore
+from orthosis_ntsm.core.node_params import STORAGES
 from orthosis_ntsm.errors import BagError
 from orthosis_ntsm.core.topics import CLOCK, CONTRACT, DEFAULT_JOINT
 
@@ -88,7 +89,7 @@ def _locate(path: Path) -> tuple[str, list[Path], dict[str, Any] | None]:
         meta = _load_metadata(label, path)
         if meta is not None:
             storage = str(meta.get('storage_identifier', ''))
-            if storage not in ('mcap', 'sqlite3'):
+            if storage not in STORAGES:
                 raise BagError(f'{label}: unsupported storage {storage!r} in metadata.yaml')
             files = [path / Path(str(name)).name
                      for name in meta.get('relative_file_paths') or []]

@@ -22,10 +22,11 @@ import sys
 from typing import Sequence
 
 from orthosis_ntsm.cli.common import print_json, run_tool
+from orthosis_ntsm.core.params import LAWS as ALL_LAWS
 from orthosis_ntsm.errors import OrthosisError
 
-LAWS = ('p', 'pi', 'pd', 'pid', 'ntsm')
-"""The order of Figs. 14-15."""
+LAWS = tuple(reversed(ALL_LAWS))
+"""The order of Figs. 14-15: the baselines, then NTSM."""
 SCENARIO = 'comparison'
 
 

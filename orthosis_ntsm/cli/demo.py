@@ -22,10 +22,8 @@ import sys
 from typing import Sequence
 
 from orthosis_ntsm.analysis import plots
+from orthosis_ntsm.cli.compare import LAWS as ORDER
 from orthosis_sim.closed_loop import simulate
-
-ORDER = ('p', 'pi', 'pd', 'pid', 'ntsm')
-"""The laws of Fig. 15, in the paper's order."""
 
 
 def run_module(module: str, *args: str, capture: bool = False) -> subprocess.CompletedProcess:

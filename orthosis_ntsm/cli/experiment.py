@@ -28,7 +28,12 @@ from typing import Sequence
 
 from orthosis_ntsm.bag import manifest as runner_manifest
 from orthosis_ntsm.errors import OrthosisError
+from orthosis_ntsm.core.node_params import SIM_MODES
 from orthosis_ntsm.core.params import LAWS
+from orthosis_ntsm.core.topics import CONTROLLER_NODE
+from orthosis_ntsm.core.topics import RECORDER_NODE
+from orthosis_ntsm.core.topics import SIM_NODE
+from orthosis_ntsm.core.topics import TRAJECTORY_NODE
 from orthosis_ntsm.ros.env import localhost_env
 from orthosis_ntsm.ros.env import CPU_AFFINITY_VARIABLE
 from orthosis_ntsm.ros.env import parse_cpu_list
@@ -39,10 +44,10 @@ TIME_ORIGIN = 1.0
 """Sim time of the start in lock-step [s] (doc/lockstep.md)."""
 
 NODE_KEYS = {
-    'sim': ('orthosis_sim', 'orthosis_ntsm.nodes.simulator'),
-    'controller': ('ntsm_controller', 'orthosis_ntsm.nodes.controller'),
-    'trajectory': ('trajectory_publisher', 'orthosis_ntsm.nodes.trajectory'),
-    'recorder': ('bag_recorder', 'orthosis_ntsm.nodes.recorder'),
+    'sim': (SIM_NODE, 'orthosis_ntsm.nodes.simulator'),
+    'controller': (CONTROLLER_NODE, 'orthosis_ntsm.nodes.controller'),
+    'trajectory': (TRAJECTORY_NODE, 'orthosis_ntsm.nodes.trajectory'),
+    'recorder': (RECORDER_NODE, 'orthosis_ntsm.nodes.recorder'),
 }
 """Node key -> (executable = node name, module with main())."""
 
@@ -179,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--scenario',
                         help='scenario name (config/scenarios/) or path to a scenario file '
                              '(required unless --compare, which defaults to comparison)')
-    parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+    parser.add_argument('--mode', choices=SIM_MODES, default=SIM_MODES[0],
                         help='lockstep: sim time, deterministic; realtime: wall clock')
     parser.add_argument('--duration', type=float, default=None,
                         help='run length [s] (default: the scenario duration)')
