@@ -20,13 +20,20 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags (bag recorder, player, scorer) and mcap (recovery of truncated bags) have
-       no rosdep key: they come from PyPI, see requirements.txt (pip install rosbags mcap). -->
+  <!-- rosbags (bag reading and writing) installs from PyPI through rosdep's pip installer;
+       it brings lz4 and backports.zstd, which the bag reader imports for MCAP chunks. -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- The tests read truncated MCAP files with the mcap library, which has no rosdep key:
+       pip install mcap (requirements.txt). -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -60,7 +60,7 @@ SCRIPTS = console_scripts()
 
 @pytest.fixture(scope='module')
 def colcon_install(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Build a copy of the source tree with colcon; return the install base."""
+    """Build a copy of the source tree as the README does (colcon build --packages-select)."""
     work = tmp_path_factory.mktemp('colcon')
     shutil.copytree(REPO_ROOT, work / 'src' / PACKAGE,
                     ignore=shutil.ignore_patterns(*NOT_COPIED))
@@ -69,7 +69,7 @@ def colcon_install(tmp_path_factory: pytest.TempPathFactory) -> Path:
     env = dict(os.environ, COLCON_HOME=str(work / 'colcon_home'),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     result = subprocess.run(
-        [str(colcon), '--log-base', str(work / 'log'), 'build',
+        [str(colcon), '--log-base', str(work / 'log'), 'build', '--packages-select', PACKAGE,
          '--base-paths', str(work / 'src'), '--build-base', str(work / 'build'),
          '--install-base', str(work / 'install'), '--event-handlers', 'console_direct-'],
         cwd=work, env=env, capture_output=True, text=True, timeout=300)

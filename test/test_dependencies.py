@@ -1,0 +1,115 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""Every third-party module the package imports is declared: requirements.txt and package.xml."""
+
+import ast
+from importlib import metadata
+from pathlib import Path
+import re
+import sys
+import xml.etree.ElementTree as ET
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SOURCES = ('orthosis_ntsm', 'orthosis_sim', 'launch')
+OWN = {'orthosis_ntsm', 'orthosis_sim'}
+
+ROSDEP_KEY = {
+    'rclpy': 'rclpy', 'builtin_interfaces': 'builtin_interfaces',
+    'rcl_interfaces': 'rcl_interfaces', 'std_msgs': 'std_msgs', 'sensor_msgs': 'sensor_msgs',
+    'trajectory_msgs': 'trajectory_msgs', 'rosgraph_msgs': 'rosgraph_msgs',
+    'std_srvs': 'std_srvs', 'diagnostic_msgs': 'diagnostic_msgs',
+    'launch': 'launch', 'launch_ros': 'launch_ros',
+    'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
+    'rosbags': 'python3-rosbags-pip', 'lz4': 'python3-rosbags-pip',
+    'backports': 'python3-rosbags-pip',
+}
+"""Top-level module -> its package.xml key (lz4 and backports.zstd come with rosbags)."""
+
+ROS_INSTALL_ONLY = {'launch', 'launch_ros'}
+"""Only a full ROS 2 install has these (the launch file); there is no PyPI wheel."""
+
+STDLIB_FROM_3_14 = {'compression'}
+"""Standard library from Python 3.14 (compression.zstd); backports.zstd before."""
+
+
+def imported_top_levels() -> dict[str, str]:
+    """Return {third-party top-level module: first file importing it}."""
+    found: dict[str, str] = {}
+    for source in SOURCES:
+        for path in sorted((REPO_ROOT / source).rglob('*.py')):
+            for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+                names = []
+                if isinstance(node, ast.Import):
+                    names = [alias.name for alias in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    names = [node.module]
+                for name in names:
+                    top = name.split('.')[0]
+                    if top not in OWN | STDLIB_FROM_3_14 \
+                            and top not in sys.stdlib_module_names:
+                        found.setdefault(top, str(path.relative_to(REPO_ROOT)))
+    return found
+
+
+def requirement_names() -> set[str]:
+    """Return the distributions requirements.txt installs: its lines and what they need."""
+    todo = []
+    for line in (REPO_ROOT / 'requirements.txt').read_text(encoding='utf-8').splitlines():
+        match = re.match(r'^\s*([A-Za-z0-9_.\-]+)', line.split('#', 1)[0])
+        if match:
+            todo.append(match.group(1))
+    seen: set[str] = set()
+    while todo:
+        name = normalized(todo.pop())
+        if name in seen:
+            continue
+        seen.add(name)
+        try:
+            requires = metadata.requires(name) or []
+        except metadata.PackageNotFoundError:
+            continue
+        todo += [re.match(r'^\s*([A-Za-z0-9_.\-]+)', spec).group(1) for spec in requires
+                 if 'extra ==' not in spec]
+    return seen
+
+
+def normalized(name: str) -> str:
+    """Return a distribution name as PEP 503 compares them."""
+    return re.sub(r'[-_.]+', '-', name).lower()
+
+
+def package_keys() -> set[str]:
+    """Return every dependency key of package.xml."""
+    root = ET.parse(REPO_ROOT / 'package.xml').getroot()
+    return {element.text.strip() for element in root
+            if element.tag.endswith('depend') and element.text}
+
+
+def test_every_import_has_a_rosdep_key():
+    unknown = {top: path for top, path in imported_top_levels().items()
+               if top not in ROSDEP_KEY}
+    assert not unknown, f'add to ROSDEP_KEY and declare in package.xml: {unknown}'
+
+
+def test_every_import_is_declared_in_requirements_and_package_xml():
+    installed, keys = requirement_names(), package_keys()
+    providers = metadata.packages_distributions()
+    missing = []
+    for top, path in sorted(imported_top_levels().items()):
+        if top not in ROS_INSTALL_ONLY:
+            dists = {normalized(d) for d in providers.get(top, [])}
+            if not dists & installed:
+                missing.append(f'{top} ({path}): from {sorted(dists) or "nothing installed"}, '
+                               'which requirements.txt does not install')
+        if ROSDEP_KEY[top] not in keys:
+            missing.append(f'{top} ({path}): {ROSDEP_KEY[top]} not in package.xml')
+    assert not missing, missing
+
+
+def test_the_check_sees_what_it_must():
+    found = imported_top_levels()
+    assert {'rclpy', 'rosbags', 'numpy', 'launch'} <= set(found)
+    assert 'json' not in found and 'orthosis_sim' not in found
+    installed = requirement_names()
+    assert {'rosbags', 'lz4', 'numpy', 'ros-std-msgs'} <= installed
+    assert 'pytest-timeout' not in installed
