@@ -3,10 +3,11 @@
 """
 The documentation stays a user guide: short, linked, current, about the product.
 
-The README has at most 200 lines and lists every console script of setup.py; every
-relative link in the README, doc/ and msg_docs/ resolves, and so does every repository path
-and every dotted Python name they give in backticks; no tracked file but the changelog tells
-how the package was developed or refers to notes outside the repository.
+The README has at most 200 lines and lists every console script of setup.py; the changelog
+has a dated section for the package's version; every relative link in the README, doc/ and
+msg_docs/ resolves, and so does every repository path and dotted Python name they give in
+backticks; no tracked file but the changelog tells how the package was developed or refers
+to notes outside the repository.
 """
 
 from __future__ import annotations
@@ -86,6 +87,14 @@ def test_readme_quick_start_commands_exist():
     for target in ('demo', 'test'):
         assert f'make {target}' in readme
         assert re.search(rf'^{target}:', makefile, re.MULTILINE), target
+
+
+def test_changelog_has_the_package_version():
+    init = (REPO_ROOT / 'orthosis_ntsm' / '__init__.py').read_text(encoding='utf-8')
+    version = re.search(r"^__version__ = '([^']+)'$", init, re.MULTILINE).group(1)
+    changelog = (REPO_ROOT / 'CHANGELOG.rst').read_text(encoding='utf-8')
+    assert re.search(rf'^{re.escape(version)} \(\d{{4}}-\d\d-\d\d\)\n-+$', changelog,
+                     re.MULTILINE), f'no "{version} (YYYY-MM-DD)" section in CHANGELOG.rst'
 
 
 @pytest.mark.parametrize('page', markdown_pages(), ids=lambda p: str(p.relative_to(REPO_ROOT)))
