@@ -6,8 +6,8 @@ The documentation stays a user guide: short, linked, current, about the product.
 The README has at most 200 lines and lists every console script of setup.py; the changelog
 has a dated section for the package's version; every relative link in the README, doc/ and
 msg_docs/ resolves, and so does every repository path and dotted Python name they give in
-backticks; no tracked file but the changelog tells how the package was developed or refers
-to notes outside the repository.
+backticks, and every doc/ page any tracked file names; no tracked file but the changelog
+tells how the package was developed or refers to notes outside the repository.
 """
 
 from __future__ import annotations
@@ -140,6 +140,16 @@ def test_named_code_exists(page: Path):
         elif PYTHON_NAME.match(name) and not resolves(name):
             missing.append(name)
     assert missing == []
+
+
+def test_doc_pages_named_anywhere_exist():
+    named = re.compile(r'\bdoc/[\w./-]+\.(?:md|png)\b')
+    missing = set()
+    for path in tracked_files():
+        for name in named.findall(text_of(path) or ''):
+            if not (REPO_ROOT / name).exists():
+                missing.add(f'{path.relative_to(REPO_ROOT).as_posix()}: {name}')
+    assert sorted(missing) == []
 
 
 def test_no_development_diary_in_the_tree():
