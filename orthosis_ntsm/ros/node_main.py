@@ -115,7 +115,7 @@ def spin(node: Node, make_executor: Callable[[Node], Executor] = events_executor
             executor.spin_until_future_complete(Future(), timeout_sec=SPIN_TIMEOUT)
     finally:
         # Detach first: a node still attached to an EventsExecutor stays "in use", and
-        # destroy_node() then waits for it (one such hang, at 100 % CPU, was seen).
+        # destroy_node() then waits for it, spinning at 100 % CPU.
         executor.remove_node(node)
         executor.shutdown()
 

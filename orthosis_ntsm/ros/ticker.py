@@ -145,7 +145,7 @@ class ClockTicker:
         # The grid time this wake-up is for: the first after (now + spin - period), so a
         # late wake-up runs at once; never one already run. A wake-up more than 2 x spin
         # before its grid time is dropped, the timer's next call comes in time for it
-        # (the EventsExecutor now and then called the timer twice in one period here).
+        # (the EventsExecutor now and then calls the timer twice in one period).
         now = time.time_ns()
         due = grid_after(now + self._spin_ns - self._period_ns, self._period_ns,
                          self._offset_ns)
