@@ -10,6 +10,7 @@
     command_timeout: 0.05   # [s] realtime: zero current when no command for this long
     stall_timeout: 0.2      # [s] lockstep: republish joint_states and /clock after a stall
     recorder_lead: 0.0      # [s] lockstep: hold commands while the recorder lags more; 0 = off
+    ideal_sensing: false    # true: joint_states carries the exact state (reference case)
     joint_name: knee
     diagnostics_rate_hz: 2.0  # [Hz] /diagnostics (steady clock), plus one at start and end
     tick_offset: 0.0        # [s] realtime: ticks (and stamps) at whole periods + this

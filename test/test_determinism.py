@@ -51,8 +51,9 @@ def lockstep_commands(out, env) -> np.ndarray:
     # A stall republishes a state with its old stamp: keep the first of each stamp.
     stamps, first = np.unique(joint.stamp, return_index=True)
     positions = joint.fields['position'][first]
+    velocities = joint.fields['velocity'][first]
     assert np.allclose(np.diff(stamps[:steps]), 1e-3, atol=1e-9)
-    return data[:steps], positions[:steps]
+    return data[:steps], positions[:steps], velocities[:steps]
 
 
 @pytest.fixture(scope='module')
@@ -71,7 +72,7 @@ def runs(tmp_path_factory):
 
 
 def test_two_lockstep_runs_bit_identical(runs):
-    (first, _), (second, _) = runs
+    (first, _, _), (second, _, _) = runs
     assert len(first) == len(second) == round(DURATION * 1000)
     assert np.array_equal(first, second)
     assert np.any(first != 0.0)
@@ -83,7 +84,7 @@ def test_lockstep_agrees_with_offline_simulate(runs):
     from orthosis_ntsm.core.metrics import tracking_metrics
 
     offline = simulate('dummy', 'ntsm', duration=DURATION, reference_rate_hz=REFERENCE_RATE_HZ)
-    graph, positions = runs[0]
+    graph, positions, _ = runs[0]
     assert len(graph) == len(offline.u) == len(positions)
     np.testing.assert_allclose(graph, offline.u, rtol=0.0, atol=1e-9)
     np.testing.assert_allclose(positions, offline.position, rtol=0.0, atol=1e-9)
@@ -92,3 +93,24 @@ def test_lockstep_agrees_with_offline_simulate(runs):
     theirs = tracking_metrics(t, offline.e, offline.u, windows=())
     for name in ('max_error', 'rms_error', 'rms_current', 'peak_current', 'settle_time'):
         assert ours[name] == pytest.approx(theirs[name], rel=1e-9), name
+
+
+def test_default_graph_feeds_the_drive_formula_not_the_plant_state(runs):
+    """joint_states velocity is the drive's count difference; the controller estimates."""
+    from orthosis_sim.closed_loop import simulate
+    from orthosis_sim.scenario import load_scenario
+    from orthosis_ntsm.cli.experiment import REFERENCE_RATE_HZ
+
+    graph, positions, velocities = runs[0]
+    window, dt = load_scenario('dummy').encoder.velocity_window, 1e-3
+    back = np.maximum(np.arange(len(positions)) - window, 0)
+    spans = np.maximum(np.arange(len(positions)) - back, 1) * dt
+    np.testing.assert_allclose(velocities, (positions - positions[back]) / spans,
+                               rtol=0.0, atol=1e-9)
+    offline = simulate('dummy', 'ntsm', duration=DURATION, reference_rate_hz=REFERENCE_RATE_HZ)
+    assert np.max(np.abs(velocities - offline.theta_dot)) > 1e-2
+    # The commands are those of the estimator, not of the drive's velocity nor the plant's.
+    for settings, ideal in (({'estimate_velocity': False}, False), (None, True)):
+        other = simulate('dummy', 'ntsm', duration=DURATION, settings=settings,
+                         reference_rate_hz=REFERENCE_RATE_HZ, ideal_sensing=ideal)
+        assert np.max(np.abs(graph - other.u)) > 1e-3

@@ -126,10 +126,12 @@ def test_joint_states_contents_and_units(rig):
     start = r.states[0]
     assert list(start.name) == ['knee']
     assert start.effort[0] == 0.0
-    resolution = 2.0 * math.pi / DUMMY.encoder.counts_per_rev
-    # The initial angle is the scenario's, quantised down to an encoder count [rad].
+    # One motor-encoder count seen through the gear [rad].
+    resolution = 2.0 * math.pi / (DUMMY.encoder.counts_per_rev * DUMMY.orthosis.gear_ratio)
+    # The initial angle is the scenario's, quantised down to an encoder count [rad]; the
+    # drive has no earlier count to difference, so its first velocity is 0.
     assert start.position[0] == math.floor(DUMMY.initial_theta / resolution) * resolution
-    assert start.velocity[0] == pytest.approx(DUMMY.initial_theta_dot)
+    assert start.velocity[0] == 0.0
     msg = r.command(1.5)
     counts = msg.position[0] / resolution
     assert counts == pytest.approx(round(counts), abs=1e-6)
@@ -319,3 +321,26 @@ def test_config_yaml_matches_param_table():
     data = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
     values = data['/**']['ros__parameters']
     assert values == {spec.name: spec.default for spec in SIM_PARAMS}
+
+
+def test_joint_states_velocity_is_the_drive_count_difference(rig):
+    r = rig(start=True, stall_timeout=30.0)
+    r.spin_until(lambda: r.states)
+    for _ in range(12):
+        r.command(3.0)
+    positions = [m.position[0] for m in r.states]
+    window, period = DUMMY.encoder.velocity_window, DUMMY.control_period
+    for k in range(window, len(positions)):
+        drive = (positions[k] - positions[k - window]) / (window * period)
+        assert r.states[k].velocity[0] == pytest.approx(drive, rel=1e-12, abs=1e-12)
+    assert r.states[-1].velocity[0] != r.sim.core.theta_dot
+    assert r.sim.sensing['sensing'] == 'encoder'
+
+
+def test_ideal_sensing_publishes_the_exact_state(rig):
+    r = rig(start=True, stall_timeout=30.0, ideal_sensing=True)
+    r.spin_until(lambda: r.states)
+    msg = r.command(3.0)
+    assert msg.position[0] == r.sim.core.theta
+    assert msg.velocity[0] == r.sim.core.theta_dot
+    assert r.sim.sensing == {'sensing': 'ideal', 'position': 'exact', 'velocity': 'exact'}
