@@ -59,8 +59,14 @@ def tracking(path: Path, t, theta, theta_d, theta_dot, theta_d_dot,
 
 def startup(path: Path, t, e, s, reach_time: float | None, settle_time: float | None,
             reach_bound: float | None = None, settle_bound: float | None = None,
-            span: float = 6.0) -> Path:
-    """Fig. 8: s and e at start-up, measured tr and ts against the bounds."""
+            span: float = 6.0, delta: float | None = None,
+            boundary_time: float | None = None) -> Path:
+    """
+    Fig. 8: s and e at start-up, measured tr and ts against the bounds.
+
+    With ``delta`` the boundary layer |s| <= delta is drawn and ``boundary_time`` (when
+    |s| enters it for good, what the sat law guarantees) marked.
+    """
     t = np.asarray(t)
     keep = t - t[0] <= span
     fig, ax = plt.subplots(figsize=(9, 4.5))
@@ -72,8 +78,13 @@ def startup(path: Path, t, e, s, reach_time: float | None, settle_time: float | 
         band = BAND * abs(sig[0])
         ax.fill_between(t[keep], -band, band, color=colour, alpha=0.12,
                         label=f'+/-5 % of |{name}(0)|')
+    if delta is not None:
+        for sign in (1, -1):
+            ax.axhline(sign * delta, color='C1', ls='--', lw=0.8,
+                       label=f'boundary layer |s| = delta = {delta:g}' if sign > 0 else None)
     marks = (('t_r', reach_time, 'C1', '-'), ('t_s', settle_time, 'C0', '-'),
-             ('t_r bound', reach_bound, 'C1', ':'), ('t_s bound', settle_bound, 'C0', ':'))
+             ('t_r bound', reach_bound, 'C1', ':'), ('t_s bound', settle_bound, 'C0', ':'),
+             ('|s| <= delta from', boundary_time, 'C2', '--'))
     for name, value, colour, style in marks:
         if value is not None:
             ax.axvline(t[0] + value, color=colour, ls=style, lw=1.2,
@@ -83,6 +94,27 @@ def startup(path: Path, t, e, s, reach_time: float | None, settle_time: float | 
     ax.set_title('Reaching and settling (Fig. 8)')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc='upper right')
+    return _save(fig, path)
+
+
+def settling_bands(path: Path, t, e, settle_times: dict[str, float | None],
+                   windows: Windows = ()) -> Path:
+    """|e| on a log scale with each band [rad] and the time ts it holds from."""
+    t = np.asarray(t)
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    _shade(ax, windows)
+    ax.semilogy(t, np.maximum(np.abs(np.asarray(e)), 1e-7), 'C0', lw=0.6, label='|e|')
+    for i, (band, ts) in enumerate(sorted(settle_times.items(), key=lambda kv: -float(kv[0]))):
+        colour = f'C{(i + 1) % 10}'
+        text = 'not reached' if ts is None else f'ts = {ts:.2f} s'
+        ax.axhline(float(band), color=colour, ls=':', lw=1.0, label=f'{band} rad: {text}')
+        if ts is not None:
+            ax.axvline(t[0] + ts, color=colour, ls='--', lw=0.9)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('|e| [rad]')
+    ax.set_title('Settling against bands in radians (until the first effort)')
+    ax.grid(alpha=0.3, which='both')
+    ax.legend(fontsize=8, loc='lower left')
     return _save(fig, path)
 
 

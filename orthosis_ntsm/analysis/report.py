@@ -85,7 +85,11 @@ def run_figures(folder: Path, run: Run, scores: dict[str, Any], name: str) -> li
         folder / 'startup.png', run.t, run.e, run.s, scores['reach_time'],
         scores['settle_time'], bounds and bounds['reach_time_bound'],
         bounds and bounds['settle_time_bound'],
-        span=_startup_span(scores, float(run.t[-1]))))
+        span=_startup_span(scores, float(run.t[-1])), delta=gains.get('delta'),
+        boundary_time=scores.get('boundary_time')))
+    if scores.get('settle_times'):
+        paths.append(plots.settling_bands(folder / 'settling.png', run.t, run.e,
+                                          scores['settle_times'], run.windows))
     paths.append(plots.phase_plane(folder / 'phase_plane.png', run.e, run.e_dot,
                                    gains.get('alpha_s'), gains.get('gamma_s')))
     if run.current is not None and len(run.current):
@@ -115,14 +119,24 @@ def _run_section(run: Run, scores: dict[str, Any], name: str, prefix: str) -> li
             ('chattering [A/s]', scores['chattering']),
             ('e(0) [rad], de/dt(0) [rad/s]',
              f'{_fmt(scores["e0"])}, {_fmt(scores["edot0"])}')]
+    if 'boundary_time' in scores:
+        rows += [('abs(s) <= delta for good from [s] (sat law, eq. (46))',
+                  scores['boundary_time']),
+                 ('after it: mean, max abs(e) [rad]',
+                  f'{_fmt(scores["residual_mean_error"])}, '
+                  f'{_fmt(scores["residual_max_error"])}')]
+    rows += [(f't_s [s] for abs(e) <= {band} rad', ts)
+             for band, ts in (scores.get('settle_times') or {}).items()]
     lines = [f'## {name.upper()}', '', '| score | value |', '|---|---:|']
     lines += [f'| {key} | {_fmt(value)} |' for key, value in rows]
     lines.append('')
     bounds = scores.get('bounds')
     if bounds is not None:
         lines += [f'Theoretical bounds (gains from {scores["gains_source"]}; eqs. (41)-(45), '
-                  '(24)): s(0) = ' + _fmt(bounds['s0']) + ', k1 = ' + _fmt(bounds['k1'])
-                  + ', k2 = ' + _fmt(bounds['k2']) + ', rho* = ' + _fmt(bounds['rho']) + '.',
+                  '(24); derived for the sgn law (25): with sat (46) only the reaching of '
+                  'abs(s) <= delta is guaranteed): s(0) = ' + _fmt(bounds['s0'])
+                  + ', k1 = ' + _fmt(bounds['k1']) + ', k2 = ' + _fmt(bounds['k2'])
+                  + ', rho* = ' + _fmt(bounds['rho']) + '.',
                   '',
                   '| | measured [s] | bound [s] | within |', '|---|---:|---:|---|',
                   f'| t_r | {_fmt(scores["reach_time"])} | {_fmt(bounds["reach_time_bound"])} '
@@ -144,6 +158,7 @@ def _run_section(run: Run, scores: dict[str, Any], name: str, prefix: str) -> li
         lines += ['Notes:', ''] + [f'- {note}' for note in scores['notes']] + ['']
     figures = [('tracking.png', 'Figs. 6-7: measured and desired position and velocity'),
                ('startup.png', 'Fig. 8: s and e at start-up'),
+               ('settling.png', 'abs(e) against bands in radians, and when each holds'),
                ('phase_plane.png', 'Fig. 9: phase plane'),
                ('current.png', 'Fig. 10: current'),
                ('reaching_bound.png', 'Fig. 4: F(rho)')]
