@@ -92,6 +92,8 @@ def quantize(theta, resolution: float):
     """Return the counter reading of ``theta`` [rad]: floor to a count; 0 passes through."""
     if not resolution:
         return theta
+    if isinstance(theta, float):
+        return math.floor(theta / resolution) * resolution
     return np.floor(np.divide(theta, resolution)) * resolution
 
 

@@ -43,7 +43,7 @@ class LowPassFilter:
 
     def update(self, x: float) -> float:
         """Filter one sample."""
-        if not np.all(np.isfinite(x)):
+        if not (math.isfinite(x) if isinstance(x, float) else np.all(np.isfinite(x))):
             return x
         if self._y is None:
             self._y = x

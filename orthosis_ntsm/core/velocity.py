@@ -40,9 +40,16 @@ def _positive(value: float, name: str) -> float:
     return float(value)
 
 
+def finite(x) -> bool:
+    """Return True when the float or every element of the array ``x`` is finite."""
+    if isinstance(x, float):
+        return math.isfinite(x)
+    return bool(np.all(np.isfinite(x)))
+
+
 def _usable(theta, dt) -> tuple[bool, bool]:
     """Return (theta finite, dt > 0) for a float or an array sample."""
-    return bool(np.all(np.isfinite(theta))), bool(math.isfinite(dt) and dt > 0.0)
+    return finite(theta), math.isfinite(dt) and dt > 0.0
 
 
 class DifferenceEstimator:
