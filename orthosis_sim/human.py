@@ -4,13 +4,15 @@
 Scripted human torques: muscular effort tau_k and disturbance tau_d of eq. (3).
 
 The paper tests robustness with "a resistive effort {tau_a.tau_d < 0} and the assistive
-effort {tau_a.tau_d > 0} in harmony with the orthosis movement" (section 4). Here an
-effort window acts relative to the motion: an assistive effort pushes with the knee
-velocity, a resistive one against it, as magnitude x tanh(theta_dot / v0) times a smooth
-raised-cosine envelope, so neither the sign change at theta_dot = 0 nor the onset makes a
-step. A constant or sinusoidal tau_d and seeded Gaussian noise can be added. The noise
-depends only on the seed and on the index of the noise period containing t, never on how
-often ``torque`` is called.
+effort {tau_a.tau_d > 0}" (section 4), and reads Fig. 10 the same way: the current grows
+under a resistive effort and shrinks under an assistive one. So by default an effort
+window acts relative to the actuator torque tau_a held over the last period: assistive
+pushes with it, resistive against it, as magnitude x tanh(tau_a / tau0) times a smooth
+raised-cosine envelope, so neither a sign change of tau_a nor the onset makes a step.
+``relative_to: motion`` takes the direction of the knee velocity instead, tanh(theta_dot
+/ v0): a wearer helping or braking the movement. A constant or sinusoidal tau_d and
+seeded Gaussian noise can be added. The noise depends only on the seed and on the index
+of the noise period containing t, never on how often ``torque`` is called.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ import numpy as np
 from orthosis_ntsm.errors import ParameterError
 
 EFFORT_KINDS: tuple[str, ...] = ('assistive', 'resistive')
-"""Relative to the motion: assistive pushes with theta_dot, resistive against it."""
+"""Assistive pushes with the reference direction (tau_a or theta_dot), resistive against it."""
+DIRECTIONS: tuple[str, ...] = ('actuator', 'motion')
+"""What an effort's direction follows: the actuator torque (the paper) or the velocity."""
 CHANNELS: tuple[str, ...] = ('tau_k', 'tau_d')
 """Which torque of eq. (3) an effort is reported as: muscular (tau_k) or disturbance."""
 _NOISE_BLOCK = 4096
@@ -99,11 +103,13 @@ class HumanTorque:
     """
     The scripted (tau_k, tau_d) of one scenario; the default is passive (both zero).
 
-    tau_effort = sum over windows of sign x magnitude x envelope(t) x tanh(theta_dot / v0);
+    tau_effort = sum over windows of sign x magnitude x envelope(t) x direction, with
+    direction = tanh(tau_a / tau0) (``relative_to='actuator'``) or tanh(theta_dot / v0);
     tau_d += constant + amplitude sin(2 pi frequency t + phase) + noise(t).
     """
 
     def __init__(self, windows: tuple[EffortWindow, ...] = (), velocity_scale: float = 0.05,
+                 relative_to: str = 'actuator', torque_scale: float = 0.5,
                  constant: float = 0.0, amplitude: float = 0.0, frequency: float = 0.0,
                  phase: float = 0.0, noise_std: float = 0.0, noise_seed: int = 0,
                  noise_period: float = 1.0e-3) -> None:
@@ -112,6 +118,11 @@ class HumanTorque:
                 raise ParameterError(f'windows must hold EffortWindow items, got {window!r}')
         self.windows: tuple[EffortWindow, ...] = tuple(windows)
         self.velocity_scale = _finite('velocity_scale', velocity_scale, 0.0, low_open=True)
+        if relative_to not in DIRECTIONS:
+            raise ParameterError(f'human torque parameter \'relative_to\' = {relative_to!r} '
+                                 f'must be one of {", ".join(DIRECTIONS)}')
+        self.relative_to = relative_to
+        self.torque_scale = _finite('torque_scale', torque_scale, 0.0, low_open=True)
         self.constant = _finite('constant', constant)
         self.amplitude = _finite('amplitude', amplitude)
         self.frequency = _finite('frequency', frequency, 0.0)
@@ -149,11 +160,17 @@ class HumanTorque:
             self._blocks[block] = samples
         return self.noise_std * float(samples[offset])
 
-    def torque(self, t: float, theta: float, theta_dot: float) -> tuple[float, float]:
-        """Return (tau_k, tau_d) [N m] at time ``t`` and knee state (theta, theta_dot)."""
+    def torque(self, t: float, theta: float, theta_dot: float,
+               tau_a: float = 0.0) -> tuple[float, float]:
+        """
+        Return (tau_k, tau_d) [N m] at time ``t`` and knee state (theta, theta_dot).
+
+        ``tau_a`` is the actuator torque [N m] held over the period before ``t``.
+        """
         tau_k = tau_d = 0.0
         if self.windows:
-            direction = math.tanh(theta_dot / self.velocity_scale)
+            direction = (math.tanh(tau_a / self.torque_scale) if self.relative_to == 'actuator'
+                         else math.tanh(theta_dot / self.velocity_scale))
             for w in self.windows:
                 if w.start < t < w.end:
                     value = w.sign * w.magnitude * w.envelope(t) * direction

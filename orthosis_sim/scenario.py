@@ -27,7 +27,7 @@ import yaml
 from orthosis_ntsm.errors import OrthosisError, ScenarioError
 from orthosis_ntsm.core.params import RANGE_OF_MOTION
 from orthosis_ntsm.core.reference import SinusoidReference
-from orthosis_sim.human import EffortWindow, HumanTorque
+from orthosis_sim.human import DIRECTIONS, EffortWindow, HumanTorque
 from orthosis_sim.plant import Plant, PlantParams
 from orthosis_sim.sensor import (DEFAULT_COUNTS_PER_REV, DEFAULT_PLACEMENT,
                                  DEFAULT_VELOCITY_WINDOW, Sensor, SensorConfig)
@@ -210,6 +210,12 @@ class _Parser:
             raise self.fail(where, f'= {value!r} must be <= {high}')
         return value
 
+    def choice(self, value: Any, where: str, choices: tuple[str, ...]) -> str:
+        """Return ``value`` if it is one of ``choices``."""
+        if value not in choices:
+            raise self.fail(where, f'must be one of {", ".join(choices)}, got {value!r}')
+        return value
+
     def integer(self, value: Any, where: str, low: int = 0) -> int:
         """Return an integer >= low."""
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -314,8 +320,8 @@ class _Parser:
 
     def human(self, value: Any, seed: int) -> HumanTorque:
         """Return the human torque script."""
-        items = self.mapping(value, 'human', ('windows', 'velocity_scale', 'disturbance',
-                                              'noise'))
+        items = self.mapping(value, 'human', ('windows', 'relative_to', 'velocity_scale',
+                                              'torque_scale', 'disturbance', 'noise'))
         windows_data = items.get('windows') or []
         if not isinstance(windows_data, list):
             raise self.fail('human.windows', 'must be a list of windows')
@@ -345,6 +351,10 @@ class _Parser:
             windows=tuple(windows),
             velocity_scale=self.number(items.get('velocity_scale', 0.05),
                                        'human.velocity_scale', 0.0, low_open=True),
+            relative_to=self.choice(items.get('relative_to', 'actuator'), 'human.relative_to',
+                                    DIRECTIONS),
+            torque_scale=self.number(items.get('torque_scale', 0.5), 'human.torque_scale',
+                                     0.0, low_open=True),
             constant=self.number(dist.get('constant', 0.0), 'human.disturbance.constant'),
             amplitude=self.number(dist.get('amplitude', 0.0), 'human.disturbance.amplitude'),
             frequency=self.number(dist.get('frequency', 0.0), 'human.disturbance.frequency',

@@ -16,8 +16,9 @@ class SimCore:
     """
     Plant, human-torque script and sensor of one scenario, stepped with a held current.
 
-    The human torque is sampled at the state at the start of each period and held over
-    it, like the command (zero-order hold).
+    The human torque is sampled at the state at the start of each period, with the
+    actuator torque of the period before, and held over it, like the command (zero-order
+    hold).
     """
 
     def __init__(self, scenario: Scenario) -> None:
@@ -31,6 +32,8 @@ class SimCore:
         self.theta = float(scenario.initial_theta)
         self.theta_dot = float(scenario.initial_theta_dot)
         self.t = 0.0
+        self.tau_actuator = 0.0
+        """Actuator torque cm i held over the last period [N m] (0 before the first)."""
         self.tau_human = self._sample_human()
         self.reading = self.sensor.read(self.theta, self.theta_dot)
         """What the drive reports of the current state (sampled once per period)."""
@@ -41,7 +44,7 @@ class SimCore:
         return cls(load_scenario(name_or_path))
 
     def _sample_human(self) -> float:
-        tau_k, tau_d = self.human.torque(self.t, self.theta, self.theta_dot)
+        tau_k, tau_d = self.human.torque(self.t, self.theta, self.theta_dot, self.tau_actuator)
         return float(tau_k) + float(tau_d)
 
     def step(self, current: float, steps: int) -> float:
@@ -53,9 +56,10 @@ class SimCore:
         self.theta, self.theta_dot = self.plant.step(
             self.theta, self.theta_dot, current, self.tau_human, self.period)
         self.t = steps * self.period
+        self.tau_actuator = self.torque_constant * current
         self.tau_human = self._sample_human()
         self.reading = self.sensor.read(self.theta, self.theta_dot)
-        return self.torque_constant * current
+        return self.tau_actuator
 
     def measured_position(self) -> float:
         """Return the encoder reading of the current angle [rad]."""

@@ -10,10 +10,30 @@ from orthosis_ntsm.errors import ParameterError
 from orthosis_sim.human import EffortWindow, HumanTorque, raised_cosine_envelope
 
 
-def two_windows(channel: str = 'tau_k') -> HumanTorque:
+def two_windows(channel: str = 'tau_k', relative_to: str = 'motion') -> HumanTorque:
     return HumanTorque(windows=(
         EffortWindow('assistive', 8.0, 12.0, 3.0, ramp=0.5, channel=channel),
-        EffortWindow('resistive', 14.0, 18.0, 3.0, ramp=0.5, channel=channel)))
+        EffortWindow('resistive', 14.0, 18.0, 3.0, ramp=0.5, channel=channel)),
+        relative_to=relative_to)
+
+
+@pytest.mark.parametrize('tau_a', [4.0, -4.0])
+def test_by_default_assistive_pushes_with_the_actuator_and_resistive_against_it(tau_a):
+    """Section 4: assistive is tau_a . tau_d > 0, resistive tau_a . tau_d < 0."""
+    human = HumanTorque(windows=(
+        EffortWindow('assistive', 8.0, 12.0, 3.0, channel='tau_d'),
+        EffortWindow('resistive', 14.0, 18.0, 3.0, channel='tau_d')))
+    assert human.relative_to == 'actuator'
+    _, assist = human.torque(10.0, 1.0, -tau_a, tau_a)  # whatever the velocity
+    _, resist = human.torque(16.0, 1.0, tau_a, tau_a)
+    assert assist * tau_a > 0.0 and resist * tau_a < 0.0
+    assert abs(assist) == pytest.approx(3.0, rel=1e-3)  # tanh(8) ~ 1
+    assert human.torque(10.0, 1.0, 0.5, 0.0) == (0.0, 0.0)
+
+
+def test_if_the_direction_is_unknown_then_expect_an_error_naming_it():
+    with pytest.raises(ParameterError, match='relative_to'):
+        HumanTorque(relative_to='gravity')
 
 
 def test_if_passive_then_expect_no_torque_ever():
