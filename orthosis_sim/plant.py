@@ -90,7 +90,7 @@ class PlantParams:
     end_stop_stiffness: float = 5.0e5
     """End-stop spring [N m/rad]: 100 N m presses it in by 0.2 mrad."""
     end_stop_damping: float = 600.0
-    """End-stop damper [N m s/rad]: damping ratio ~0.7 at J = 0.34 kg m^2."""
+    """End-stop damper [N m s/rad]: damping ratio 0.31 at the dummy's J = 1.92 kg m^2."""
     passive_knee: DoubleExponentialKnee | None = None
     """Wearer's passive knee moment, None for the dummy."""
 

@@ -59,8 +59,10 @@ class Orthosis:
     """Rotor + gear input stage [kg m^2]: a ~150 W flat outer-rotor BLDC is ~1e-4 kg m^2.
 
     Reflected through N = 130 it adds N^2 x 1e-4 = 1.69 kg m^2 and dominates J, as in most
-    geared orthoses. It also matches the paper's gains: (i) with J ~ 1.9 kg m^2 the
-    dummy's m g l / J ~ 3.5 rad/s^2 = a0 + a1, so eq. (6) holds literally; (ii) the
+    geared orthoses. It also matches the paper's gains: (i) with J = 1.92 kg m^2 the
+    dummy's m g l / J = 3.502 rad/s^2, just above a0 + a1 = 3.5: its gravity term alone
+    breaks eq. (6) read literally at full extension, by 0.06 %; on the reference band
+    (|cos theta| <= 0.966) it is 3.38 <= a0 + a1 |cos theta| = 3.45; (ii) the
     boundary-layer loop at 1 kHz, gain ~ phi lambda (alpha_r + P/delta) ds/de_dot T, stays
     below the discrete stability limit, so the command is free of chattering as in
     Fig. 10. With 6e-6 (J ~ 0.34, phi ~ 16) the law chatters between the current limits
@@ -76,7 +78,8 @@ class Orthosis:
     end_stop_stiffness: float = 5.0e5
     """Mechanical stop [N m/rad]: 100 N m presses it in by 0.2 mrad."""
     end_stop_damping: float = 600.0
-    """Stop damping [N m s/rad]: ratio ~0.7 at J = 0.34; RK4 stays stable to 1.5 ms steps."""
+    """Stop damping [N m s/rad]: ratio c / (2 sqrt(k J)) = 0.31 at the dummy's J = 1.92
+    (0.29 for subject #1); RK4 stays stable to 1.5 ms steps."""
 
     def __post_init__(self) -> None:
         """Check every value is a finite number >= 0 (> 0 where dividing or scaling)."""
