@@ -89,7 +89,11 @@ def replay(run, law: str, gains: Mapping[str, float],
     u, u_raw, s = np.zeros(n), np.zeros(n), np.zeros(n)
     step = controller.step
     previous = run.t[0] - dt
+    # The observer's input is the current the plant got: the recorded one, when there is.
+    applied = recorded_at(run, run.t)
     for k in range(n):
+        if applied is not None and k:
+            controller.applied_current = float(applied[k - 1])
         out = step(float(run.theta[k]), float(run.theta_dot[k]), float(run.theta_d[k]),
                    float(run.theta_d_dot[k]), float(run.theta_d_ddot[k]),
                    float(run.t[k] - previous))
