@@ -82,7 +82,32 @@ class DifferenceEstimator:
         return self._v
 
 
-class LevantDifferentiator:
+class _StateEstimator:
+    """Shared stepping of the estimators whose state is (angle, velocity, third state)."""
+
+    dt = 1e-3
+
+    def reset(self) -> None:
+        """Forget the state."""
+        self._x = None
+
+    def update(self, theta, current=0.0, dt: float | None = None):
+        """Return the velocity estimate [rad/s] after the angle ``theta``."""
+        dt = self.dt if dt is None else dt
+        finite, forward = _usable(theta, dt)
+        if not finite:
+            return math.nan
+        if self._x is None:
+            self._x = (theta, 0.0 * theta, 0.0 * theta)
+        elif forward:
+            self._x = self._advance(self._x, theta, current, dt)
+        return self._x[1]
+
+    def _advance(self, x, theta, current, dt):
+        raise NotImplementedError
+
+
+class LevantDifferentiator(_StateEstimator):
     """
     Levant's second-order robust exact differentiator, explicit Euler at the sample rate.
 
@@ -99,31 +124,17 @@ class LevantDifferentiator:
                    LEVANT_GAINS[2] * gain ** (1.0 / 3.0))
         self.reset()
 
-    def reset(self) -> None:
-        """Forget the state."""
-        self._z = None
-
-    def update(self, theta, current=0.0, dt: float = 1e-3):
-        """Return the velocity estimate [rad/s] after the angle ``theta``."""
-        finite, forward = _usable(theta, dt)
-        if not finite:
-            return math.nan
-        if self._z is None:
-            self._z = (theta, 0.0 * theta, 0.0 * theta)
-            return self._z[1]
-        if not forward:
-            return self._z[1]
-        z0, z1, z2 = self._z
+    def _advance(self, x, theta, current, dt):
+        z0, z1, z2 = x
         k0, k1, k2 = self._k
         d0 = z0 - theta
         v0 = z1 - k2 * np.cbrt(d0 * d0) * np.sign(d0)
         d1 = z1 - v0
         v1 = z2 - k1 * np.sqrt(np.abs(d1)) * np.sign(d1)
-        self._z = (z0 + dt * v0, z1 + dt * v1, z2 - dt * k0 * np.sign(z2 - v1))
-        return self._z[1]
+        return z0 + dt * v0, z1 + dt * v1, z2 - dt * k0 * np.sign(z2 - v1)
 
 
-class DisturbanceObserver:
+class DisturbanceObserver(_StateEstimator):
     """
     Observer of x = (theta, theta_dot, d) for theta'' = b i + d, d a slow disturbance.
 
@@ -144,22 +155,8 @@ class DisturbanceObserver:
         self._gain = observer_gain(self.bandwidth_hz, self.dt)
         self.reset()
 
-    def reset(self) -> None:
-        """Forget the state."""
-        self._x = None
-
-    def update(self, theta, current=0.0, dt: float | None = None):
-        """Return the velocity estimate [rad/s] after the angle ``theta``."""
-        dt = self.dt if dt is None else dt
-        finite, forward = _usable(theta, dt)
-        if not finite:
-            return math.nan
-        if self._x is None:
-            self._x = (theta, 0.0 * theta, 0.0 * theta)
-            return self._x[1]
-        if not forward:
-            return self._x[1]
-        x0, x1, x2 = self._x
+    def _advance(self, x, theta, current, dt):
+        x0, x1, x2 = x
         if dt != self.dt:
             self.dt, self._gain = dt, observer_gain(self.bandwidth_hz, dt)
         accel = self.input_gain * current + x2
@@ -167,8 +164,7 @@ class DisturbanceObserver:
         x1 = x1 + dt * accel
         k0, k1, k2 = self._gain
         r = theta - x0
-        self._x = (x0 + k0 * r, x1 + k1 * r, x2 + k2 * r)
-        return self._x[1]
+        return x0 + k0 * r, x1 + k1 * r, x2 + k2 * r
 
 
 def observer_gain(bandwidth_hz: float, dt: float) -> tuple[float, float, float]:
