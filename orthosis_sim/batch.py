@@ -106,7 +106,8 @@ def _run_group(cases: Sequence[Case], dt: float, substeps: int, n: int,
     refs, ref_index = _references(scenarios)
     theta = np.array([float(s.initial_theta) for s in scenarios])
     theta_dot = np.array([float(s.initial_theta_dot) for s in scenarios])
-    tau_human = human.torque(0, 0.0, theta_dot)
+    tau_actuator = np.zeros(len(cases))
+    tau_human = human.torque(0, 0.0, theta_dot, tau_actuator)
     kept = [name for name in _PER_RUN if name in names or name in _NEEDED]
     rec = {name: np.empty((n, len(cases))) for name in kept}
     ref_rec = np.empty((n, len(refs), 3))
@@ -127,7 +128,8 @@ def _run_group(cases: Sequence[Case], dt: float, substeps: int, n: int,
             rec[name][k] = row[name]
         theta, theta_dot = batch_plant.step(plant, theta, theta_dot, u, tau_human, dt,
                                             substeps)
-        tau_human = human.torque(k + 1, (k + 1) * dt, theta_dot)
+        tau_actuator = plant.torque_constant * u
+        tau_human = human.torque(k + 1, (k + 1) * dt, theta_dot, tau_actuator)
     t = np.arange(n) * dt
     for r, (case, controller) in enumerate(zip(cases, controllers)):
         cols = {name: rec[name][:, r] for name in kept}

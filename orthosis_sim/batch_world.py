@@ -62,6 +62,8 @@ class HumanArrays:
                 self.scale[w, r] = window.sign * window.magnitude
                 self.on_k[w, r] = window.channel == 'tau_k'
         self.velocity_scale = np.array([h.velocity_scale for h in humans])
+        self.torque_scale = np.array([h.torque_scale for h in humans])
+        self.on_actuator = np.array([h.relative_to == 'actuator' for h in humans], dtype=bool)
         self.constant = np.array([h.constant for h in humans])
         self.amplitude = np.array([h.amplitude for h in humans])
         self.omega = np.array([2.0 * math.pi * h.frequency for h in humans])
@@ -74,8 +76,9 @@ class HumanArrays:
             for r in noisy:
                 self.noise[:, r] = [humans[r].noise(float(t)) for t in times]
 
-    def torque(self, k: int, t: float, theta_dot: np.ndarray) -> np.ndarray:
-        """Return tau_k + tau_d [N m] of every run at period ``k`` (time ``t``)."""
+    def torque(self, k: int, t: float, theta_dot: np.ndarray,
+               tau_a: np.ndarray) -> np.ndarray:
+        """Return tau_k + tau_d [N m] at period ``k`` (time ``t``), ``tau_a`` held before."""
         runs = len(theta_dot)
         tau_k = np.zeros(runs)
         tau_d = np.zeros(runs)
@@ -86,8 +89,10 @@ class HumanArrays:
                 continue
             env = raised_cosine_envelopes(t, self.start[w, idx], self.end[w, idx],
                                           self.ramp[w, idx])
-            value = self.scale[w, idx] * env * exact_tanh(theta_dot[idx]
-                                                          / self.velocity_scale[idx])
+            on_actuator = self.on_actuator[idx]
+            direction = exact_tanh(np.where(on_actuator, tau_a[idx] / self.torque_scale[idx],
+                                            theta_dot[idx] / self.velocity_scale[idx]))
+            value = self.scale[w, idx] * env * direction
             on_k = self.on_k[w, idx]
             tau_k[idx] = np.where(on_k, tau_k[idx] + value, tau_k[idx])
             tau_d[idx] = np.where(on_k, tau_d[idx], tau_d[idx] + value)

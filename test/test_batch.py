@@ -39,6 +39,7 @@ def _varied_cases(count: int, seed: int = 7, duration: float = 1.5) -> list[Case
         windows = (EffortWindow('assistive', 0.2, 0.9, rng.uniform(0.0, 6.0), 0.2, 'tau_k'),
                    EffortWindow('resistive', 0.5, 1.3, rng.uniform(0.0, 6.0), 0.0, 'tau_d'))
         human = HumanTorque(windows=windows[:i % 3], constant=rng.uniform(-1.0, 1.0),
+                            relative_to=rng.choice(['actuator', 'motion']),
                             amplitude=rng.choice([0.0, 2.0]), frequency=3.0, phase=0.3,
                             noise_std=rng.choice([0.0, 0.5]), noise_seed=i)
         encoder = SensorConfig(placement=rng.choice(['motor', 'joint']),
@@ -148,15 +149,17 @@ def test_human_arrays_equal_human_torque():
                EffortWindow('resistive', 0.3, 0.8, 2.0, 0.2, 'tau_d'),
                EffortWindow('resistive', 0.2, 0.5, 1.0, 0.0, 'tau_k'))
     humans = [HumanTorque(windows=windows[:k], constant=0.5 * k, amplitude=float(k),
-                          frequency=2.0, noise_std=0.1 * k, noise_seed=k) for k in range(4)]
+                          relative_to=('actuator', 'motion')[k % 2], frequency=2.0,
+                          noise_std=0.1 * k, noise_seed=k) for k in range(4)]
     times = np.arange(1001) * 1e-3
     arrays = HumanArrays(humans, times)
     rng = random.Random(5)
     for k in range(0, 1001, 7):
         v = np.array([rng.uniform(-1.0, 1.0) for _ in humans])
-        got = arrays.torque(k, k * 1e-3, v)
+        tau_a = np.array([rng.uniform(-2.0, 2.0) for _ in humans])
+        got = arrays.torque(k, k * 1e-3, v, tau_a)
         for r, human in enumerate(humans):
-            tau_k, tau_d = human.torque(k * 1e-3, 0.0, float(v[r]))
+            tau_k, tau_d = human.torque(k * 1e-3, 0.0, float(v[r]), float(tau_a[r]))
             assert got[r] == tau_k + tau_d
 
 
