@@ -7,7 +7,8 @@ Sweeps and tuning at scale: batch speed, identical results everywhere, tuned vs 
    of 20 s) by ``run_sweep`` on all cores, against ``simulate`` called once per run. The
    baseline times ``--baseline-calls`` runs spread over the sweep and scales to all of
    them (1000 calls would take a quarter of an hour); both measured in this run. The
-   sweep on one worker is reported too.
+   sweep on one worker is reported too, and the CPU time both take (on a busy machine
+   the fairer ratio); the sweep's files and report stay next to the JSON.
 2. Identity: a small sweep with ``--workers 1``, ``--workers 2`` and on a Dask cluster of
    two workers started on 127.0.0.1 gives byte-identical results.csv files.
 3. Tuning (target: tuned beats the paper on held-out plants, both laws): orthosis_tune on
@@ -22,6 +23,8 @@ import json
 import os
 from pathlib import Path
 import random
+import resource
+import shutil
 import tempfile
 import time
 
@@ -29,6 +32,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '43')
 
 from orthosis_ntsm.analysis.sweep import default_workers, run_sweep  # noqa: E402
+from orthosis_ntsm.analysis.sweep_report import read_results, write_report  # noqa: E402
 from orthosis_ntsm.analysis.sweep_spec import build_runs, load_spec, parse_spec  # noqa: E402
 from orthosis_ntsm.analysis.tune_report import held_out_bars  # noqa: E402
 from orthosis_ntsm.cli import tune as tune_cli  # noqa: E402
@@ -38,26 +42,38 @@ SWEEPS = Path(__file__).resolve().parents[1] / 'config' / 'sweeps'
 TARGET = 15.0
 
 
-def speed(runs_wanted: int, baseline_calls: int, workers: int) -> dict:
+def cpu_seconds() -> float:
+    """Return the CPU time of this process and its finished children [s]."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), \
+        resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def speed(runs_wanted: int, baseline_calls: int, workers: int, out: Path) -> dict:
     """Time the robustness sweep (its first ``runs_wanted`` runs) and the baseline."""
     spec = load_spec(SWEEPS / 'robustness.yaml')
     runs = build_runs(spec)[:runs_wanted]
     sample = random.Random(1).sample(range(len(runs)), min(baseline_calls, len(runs)))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), cpu_seconds()
     for i in sample:
         case = runs[i].case
         simulate(case.scenario, case.law, case.gains, case.duration)
     per_call = (time.perf_counter() - start) / len(sample)
+    cpu_per_call = (cpu_seconds() - cpu) / len(sample)
     result = {'runs': len(runs), 'run_seconds': spec.duration, 'baseline_calls': len(sample),
-              'simulate_per_call_s': per_call, 'simulate_all_s': per_call * len(runs),
+              'simulate_per_call_s': per_call, 'simulate_cpu_per_call_s': cpu_per_call,
+              'simulate_all_s': per_call * len(runs),
               'target': TARGET, 'sweeps': {}}
-    for count in sorted({1, workers}):
-        with tempfile.TemporaryDirectory() as out:
-            start = time.perf_counter()
-            run_sweep(runs, spec.axes, Path(out), workers=count, progress=False)
-            took = time.perf_counter() - start
-        result['sweeps'][str(count)] = {'seconds': took,
-                                        'ratio': per_call * len(runs) / took}
+    for count in sorted({1, workers}, reverse=True):
+        folder = out / f'robustness_workers_{count}'
+        shutil.rmtree(folder, ignore_errors=True)
+        start, cpu = time.perf_counter(), cpu_seconds()
+        run_sweep(runs, spec.axes, folder, workers=count, progress=False)
+        took, used = time.perf_counter() - start, cpu_seconds() - cpu
+        result['sweeps'][str(count)] = {'seconds': took, 'ratio': per_call * len(runs) / took,
+                                        'cpu_seconds': used,
+                                        'cpu_ratio': cpu_per_call * len(runs) / used}
+    write_report(folder, spec, read_results(folder / 'results.csv'))
     return result
 
 
@@ -118,14 +134,14 @@ def main() -> None:
     parser.add_argument('--json', type=Path, default=Path('bench/results/bench_sweep.json'))
     args = parser.parse_args()
     result = {'load_average': os.getloadavg(), 'workers': args.workers}
-    s = result['speed'] = speed(args.runs, args.baseline_calls, args.workers)
+    s = result['speed'] = speed(args.runs, args.baseline_calls, args.workers, args.json.parent)
     print(f'speed: {s["runs"]} runs of {s["run_seconds"]:g} s; simulate '
           f'{s["simulate_per_call_s"]:.3f} s per call ({s["baseline_calls"]} calls timed) -> '
           f'{s["simulate_all_s"]:.0f} s for all')
     for count, row in s['sweeps'].items():
         verdict = 'meets' if row['ratio'] >= TARGET else 'misses'
         print(f'  sweep, {count} worker(s): {row["seconds"]:.1f} s, {row["ratio"]:.1f}x faster '
-              f'({verdict} the {TARGET:g}x target)')
+              f'({verdict} the {TARGET:g}x target); CPU time {row["cpu_ratio"]:.1f}x less')
     i = result['identity'] = identity(args.workers)
     print(f'identity: {i["runs"]} runs; results.csv identical to workers 1: {i["identical"]}')
     if not args.skip_tune:
