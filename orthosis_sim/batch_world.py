@@ -10,12 +10,11 @@ order), so a run's noise does not depend on which batch it is in.
 from __future__ import annotations
 
 import math
-import random
 from typing import Sequence
 
 import numpy as np
 
-from orthosis_sim.human import HumanTorque
+from orthosis_sim.human import _NOISE_BLOCK as NOISE_BLOCK, HumanTorque
 from orthosis_sim.scenario import Scenario
 from orthosis_sim.sensor import quantize, window_velocity
 
@@ -30,6 +29,39 @@ def raised_cosine_envelopes(t: float, start: np.ndarray, end: np.ndarray,
     env = np.where(t < start + ramp, rise, env)
     env = np.where(ramp <= 0.0, 1.0, env)
     return np.where((t <= start) | (t >= end), 0.0, env)
+
+
+def gauss_sequence(seed: int, count: int, sigma: float) -> np.ndarray:
+    """
+    Return ``[random.Random(seed).gauss(0.0, sigma) for _ in range(count)]``, vectorised.
+
+    numpy's legacy Mersenne Twister seeded with the same key gives Python's ``random()``
+    stream, and Python's ``gauss`` is Box-Muller on pairs of it (test_batch compares).
+    """
+    key = []
+    while seed:
+        key.append(seed & 0xFFFFFFFF)
+        seed >>= 32
+    pairs = (count + 1) // 2
+    u = np.random.RandomState(key or [0]).random_sample(2 * pairs)
+    x2pi = u[0::2] * (2.0 * math.pi)
+    g2rad = np.sqrt(-2.0 * np.log(1.0 - u[1::2]))
+    z = np.empty(2 * pairs)
+    z[0::2] = np.cos(x2pi) * g2rad
+    z[1::2] = np.sin(x2pi) * g2rad
+    return 0.0 + z[:count] * sigma
+
+
+def human_noise(human: HumanTorque, times: np.ndarray) -> np.ndarray:
+    """Return ``human.noise(t)`` for every t of ``times``, a noise block at a time."""
+    index = np.floor(times / human.noise_period + 1e-9).astype(np.int64)
+    block, offset = np.divmod(index, NOISE_BLOCK)
+    out = np.zeros(len(times))
+    for b in np.unique(block[times >= 0.0]):
+        samples = np.random.default_rng([human.noise_seed, int(b)]).standard_normal(NOISE_BLOCK)
+        where = (block == b) & (times >= 0.0)
+        out[where] = human.noise_std * samples[offset[where]]
+    return out
 
 
 def exact_tanh(x: np.ndarray) -> np.ndarray:
@@ -74,7 +106,7 @@ class HumanArrays:
         if noisy:
             self.noise = np.zeros((len(times), runs))
             for r in noisy:
-                self.noise[:, r] = [humans[r].noise(float(t)) for t in times]
+                self.noise[:, r] = human_noise(humans[r], times)
 
     def torque(self, k: int, t: float, theta_dot: np.ndarray,
                tau_a: np.ndarray) -> np.ndarray:
@@ -136,9 +168,7 @@ class SensorArrays:
             self.noise = np.zeros((steps + 1, runs))
             for r, c in enumerate(configs):
                 if c.noise_std and not c.ideal:
-                    rng = random.Random(c.seed)
-                    std = c.noise_std
-                    self.noise[:, r] = [rng.gauss(0.0, std) for _ in range(steps + 1)]
+                    self.noise[:, r] = gauss_sequence(c.seed, steps + 1, c.noise_std)
 
     def read(self, k: int, theta: np.ndarray,
              theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

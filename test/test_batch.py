@@ -14,7 +14,8 @@ from orthosis_ntsm.core.controllers import Controller
 from orthosis_sim import batch_plant
 from orthosis_sim.batch import Case, simulate_batch
 from orthosis_sim.batch_plant import PlantArrays
-from orthosis_sim.batch_world import HumanArrays, raised_cosine_envelopes, SensorArrays
+from orthosis_sim.batch_world import (gauss_sequence, HumanArrays, raised_cosine_envelopes,
+                                      SensorArrays)
 from orthosis_sim.closed_loop import SERIES, simulate
 from orthosis_sim.human import EffortWindow, HumanTorque, raised_cosine_envelope
 from orthosis_sim.plant import Plant
@@ -144,6 +145,13 @@ def test_envelopes_equal_the_scalar_envelope():
         assert got.tolist() == want
 
 
+@pytest.mark.parametrize('seed', [0, 1, 77, 2 ** 32 + 5])
+def test_gauss_sequence_is_pythons_random_gauss(seed):
+    rng = random.Random(seed)
+    assert gauss_sequence(seed, 1001, 0.3).tolist() == [rng.gauss(0.0, 0.3)
+                                                         for _ in range(1001)]
+
+
 def test_human_arrays_equal_human_torque():
     windows = (EffortWindow('assistive', 0.1, 0.6, 3.0, 0.1, 'tau_k'),
                EffortWindow('resistive', 0.3, 0.8, 2.0, 0.2, 'tau_d'),
@@ -151,10 +159,10 @@ def test_human_arrays_equal_human_torque():
     humans = [HumanTorque(windows=windows[:k], constant=0.5 * k, amplitude=float(k),
                           relative_to=('actuator', 'motion')[k % 2], frequency=2.0,
                           noise_std=0.1 * k, noise_seed=k) for k in range(4)]
-    times = np.arange(1001) * 1e-3
+    times = np.arange(9001) * 1e-3
     arrays = HumanArrays(humans, times)
     rng = random.Random(5)
-    for k in range(0, 1001, 7):
+    for k in list(range(0, 1001, 7)) + [4095, 4096, 4097, 9000]:
         v = np.array([rng.uniform(-1.0, 1.0) for _ in humans])
         tau_a = np.array([rng.uniform(-2.0, 2.0) for _ in humans])
         got = arrays.torque(k, k * 1e-3, v, tau_a)
