@@ -94,6 +94,9 @@ def tune_spec(sweep: SweepSpec) -> TuneSpec:
     if seed == sweep.seed:
         raise fail('held_out.seed must differ from samples.seed (else the plants are the same)')
     popsize = extra.get('popsize')
+    if popsize is not None and (isinstance(popsize, bool) or not isinstance(popsize, int)
+                                or not 2 <= popsize <= budget):
+        raise fail(f'popsize = {popsize!r} must be an integer in [2, budget]')
     return TuneSpec(sweep, law, budget, weights, bounds, int(n), int(seed), popsize)
 
 
