@@ -71,10 +71,10 @@ def summary_table(rows: Sequence[dict], metric: str) -> list[str]:
 
 
 def distributions(path: Path, rows: Sequence[dict], metric: str) -> Path:
-    """Draw box plots of the error, the peak current and the chattering per scenario/law."""
+    """Draw box plots of the error, the RMS current and the chattering per scenario/law."""
     parts = groups(rows)
     labels = [f'{s}\n{law}' for s, law in parts]
-    names = (metric, 'peak_current', 'chattering')
+    names = (metric, 'rms_current', 'chattering')
     units = ('rad', 'A', 'A/s')
     fig, axes = plt.subplots(1, 3, figsize=(4.0 + 1.2 * len(parts), 3.8))
     for ax, name, unit in zip(axes, names, units):
