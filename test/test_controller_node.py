@@ -26,7 +26,8 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from diagnostic_msgs.msg import DiagnosticArray
-from orthosis_ntsm.nodes.controller import ControllerNode, STATE_FIELDS
+from orthosis_ntsm.core.controller_state import STATE_FIELDS
+from orthosis_ntsm.nodes.controller import ControllerNode
 from orthosis_ntsm.core.law import NtsmLaw
 from orthosis_ntsm.core.safety import SafetyState
 

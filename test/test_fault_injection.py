@@ -54,7 +54,7 @@ SETTLED = 20
 CURRENT_LIMIT = 8.0
 
 ENABLED_CODE, FAULT_CODE, ESTOP_CODE = 1.0, 2.0, 3.0
-"""State codes in controller_state (orthosis_ntsm.nodes.controller.STATE_CODES)."""
+"""State codes in controller_state (orthosis_ntsm.core.controller_state.STATE_CODES)."""
 
 LOCKSTEP_STALL_TIMEOUT = 0.15
 """

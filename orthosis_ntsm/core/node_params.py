@@ -11,12 +11,17 @@ The nodes declare from these tables (:func:`orthosis_ntsm.ros.params.declare`), 
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Mapping
 
+from orthosis_ntsm.core.controllers import Controller
+from orthosis_ntsm.core.controllers import gain_names
 from orthosis_ntsm.core.params import CONTROLLER_PARAMS
 from orthosis_ntsm.core.params import NTSM_PARAMS
 from orthosis_ntsm.core.params import ParamSpec
 from orthosis_ntsm.core.params import PID_PARAMS
 from orthosis_ntsm.core.params import TRAJECTORY_PARAMS
+from orthosis_ntsm.core.params import Value
+from orthosis_ntsm.core.safety_params import check_safety_params
 from orthosis_ntsm.core.safety_params import SAFETY_PARAMS
 from orthosis_ntsm.core.topics import CONTRACT
 from orthosis_ntsm.core.topics import CONTROLLER_NODE
@@ -25,6 +30,7 @@ from orthosis_ntsm.core.topics import PLAYER_NODE
 from orthosis_ntsm.core.topics import RECORDER_NODE
 from orthosis_ntsm.core.topics import SIM_NODE
 from orthosis_ntsm.core.topics import TRAJECTORY_NODE
+from orthosis_ntsm.errors import ParameterError
 
 TICK_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('tick_offset', 0.0, 's',
@@ -38,6 +44,16 @@ TICK_PARAMS: tuple[ParamSpec, ...] = (
 )
 """Where a node's wall-clock ticks fall (see :mod:`orthosis_ntsm.ros.ticker`); sim time
 ignores them."""
+
+
+def check_tick_timing(period: float, offset: float, spin: float) -> None:
+    """Raise ParameterError unless ``offset`` and ``spin`` [s] lie in [0, ``period``)."""
+    for name, value in (('tick_offset', offset), ('tick_spin', spin)):
+        if not 0.0 <= value < period:
+            raise ParameterError(
+                f'parameter {name!r} = {value!r} s must lie in [0, {period:g}) s, '
+                'the tick period')
+
 
 CONTROLLER_NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics_rate_hz', 5.0, 'Hz',
@@ -61,6 +77,32 @@ pause of the controller process itself is not taken for one
 CONTROLLER_SPECS: tuple[ParamSpec, ...] = (
     CONTROLLER_PARAMS + NTSM_PARAMS + PID_PARAMS + SAFETY_PARAMS + CONTROLLER_NODE_PARAMS)
 """Every parameter of ``ntsm_controller``."""
+
+CONTROLLER_SETTINGS = tuple(spec.name for spec in CONTROLLER_PARAMS)
+"""The controller's settings other than gains and safety (the core Controller's)."""
+
+
+def gains_of(values: Mapping[str, Value]) -> dict[str, float]:
+    """Return the gains of the law named in ``values``."""
+    return {name: float(values[name]) for name in gain_names(str(values['law']))}
+
+
+def make_controller(values: Mapping[str, Value]) -> Controller:
+    """Return the core controller for the controller node's parameters; raises naming the fault."""
+    settings = {name: values[name] for name in CONTROLLER_SETTINGS}
+    return Controller(str(values['law']), gains_of(values), settings,
+                      1.0 / float(values['rate_hz']))
+
+
+def check_controller_params(values: Mapping[str, Value]) -> None:
+    """Raise ParameterError naming the fault unless the controller node's set is consistent."""
+    make_controller(values)
+    check_safety_params(values)
+    check_tick_timing(1.0 / float(values['rate_hz']), float(values['tick_offset']),
+                      float(values['tick_spin']))
+    if not str(values['joint_name']):
+        raise ParameterError("parameter 'joint_name' must not be empty")
+
 
 TRAJECTORY_NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('time_origin', -1.0, 's',

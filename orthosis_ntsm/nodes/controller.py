@@ -49,20 +49,21 @@ from orthosis_ntsm.ros.diagnostics import status_array
 from orthosis_ntsm.ros.drain import create_draining_subscription
 from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.qos import DATA_QOS
-from orthosis_ntsm.ros.ticker import check_tick_timing
 from orthosis_ntsm.ros.ticker import ClockTicker
 from orthosis_ntsm.core.controllers import Controller
-from orthosis_ntsm.core.controllers import gain_names
 from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.core.controller_state import state_row
+from orthosis_ntsm.core.controller_state import STATE_FIELDS
 from orthosis_ntsm.core.law import LawOutput
 from orthosis_ntsm.core.lockstep import PendingTicks
 from orthosis_ntsm.core.lockstep import TickDecision
+from orthosis_ntsm.core.node_params import check_controller_params
 from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
-from orthosis_ntsm.core.params import CONTROLLER_PARAMS
+from orthosis_ntsm.core.node_params import gains_of
+from orthosis_ntsm.core.node_params import make_controller
 from orthosis_ntsm.core.params import NTSM_PARAMS
 from orthosis_ntsm.core.params import PID_PARAMS
 from orthosis_ntsm.core.params import Value
-from orthosis_ntsm.core.safety import check_safety_params
 from orthosis_ntsm.core.safety import ERROR
 from orthosis_ntsm.core.safety import JointSample
 from orthosis_ntsm.core.safety import Reason
@@ -89,25 +90,7 @@ STALL_CHECK_PERIOD = 0.005
 """Period of the steady-clock stall check [s] (200 Hz, whatever the control rate)."""
 
 GAINS = tuple(spec.name for spec in NTSM_PARAMS + PID_PARAMS)
-SETTINGS = tuple(spec.name for spec in CONTROLLER_PARAMS)
 SAFETY = tuple(spec.name for spec in SAFETY_PARAMS)
-
-STATE_FIELDS: tuple[str, ...] = (
-    'e', 'e_dot', 's', 'p', 'u_raw', 'u', 'saturated', 'state', 'theta', 'theta_dot',
-    'theta_d', 'theta_d_dot', 'theta_d_ddot', 'u_law', 'tick_time', 'state_age')
-"""
-Labels of controller_state, in order: e [rad], e_dot [rad/s], s [rad], p [rad/s^2],
-u_raw [A] (law before the current limit), u [A] (sent), saturated (0/1), state (code of
-STATE_CODES), theta [rad] (filtered), theta_dot [rad/s] (used by the law), theta_d [rad],
-theta_d_dot [rad/s], theta_d_ddot [rad/s^2], u_law [A] (law after the limit, before the
-safety gate), tick_time [s] (node clock), state_age [s] (node clock when current_command
-went out minus the stamp of the joint state the law used: the joint_states ->
-current_command latency; NaN without a state)."""
-
-STATE_CODES: dict[SafetyState, float] = {
-    SafetyState.DISABLED: 0.0, SafetyState.ENABLED: 1.0,
-    SafetyState.FAULT: 2.0, SafetyState.ESTOP: 3.0}
-"""Numeric code of the safety state in controller_state."""
 
 COMMAND_QOS = DATA_QOS
 """
@@ -125,18 +108,6 @@ PENDING_TIMEOUT = 1.0
 
 REFERENCE_HOLD_AFTER = 0.1
 """Real time: a reference older than this [s] is held (theta_d fixed, derivatives 0)."""
-
-
-def gains_of(values: Mapping[str, Value]) -> dict[str, float]:
-    """Return the gains of the law named in ``values``."""
-    return {name: float(values[name]) for name in gain_names(str(values['law']))}
-
-
-def make_controller(values: Mapping[str, Value]) -> Controller:
-    """Return the core controller for a parameter set; raises naming the fault."""
-    settings = {name: values[name] for name in SETTINGS}
-    return Controller(str(values['law']), gains_of(values), settings,
-                      1.0 / float(values['rate_hz']))
 
 
 def state_layout() -> MultiArrayLayout:
@@ -241,12 +212,7 @@ class ControllerNode(Node):
 
     def _check(self, values: Mapping[str, Value], startup: bool = False) -> None:
         """Raise naming the fault unless ``values`` is a consistent parameter set."""
-        make_controller(values)
-        check_safety_params(values)
-        check_tick_timing(1.0 / float(values['rate_hz']), float(values['tick_offset']),
-                          float(values['tick_spin']))
-        if not str(values['joint_name']):
-            raise ParameterError("parameter 'joint_name' must not be empty")
+        check_controller_params(values)
         if startup:
             return
         if values['joint_name'] != self._values['joint_name'] \
@@ -426,28 +392,12 @@ class ControllerNode(Node):
         self._command_pub.publish(Float64(data=u))
         state_age = (self.get_clock().now().nanoseconds / 1e9 - sample.stamp
                      if output is not None else math.nan)
-        self._state_pub.publish(self._state_message(output, u, u_law, state, theta_d,
-                                                    theta_d_dot, theta_d_ddot, now, state_age))
+        row = state_row(output, u, u_law, state, (theta_d, theta_d_dot, theta_d_ddot), now,
+                        state_age)
+        self._state_pub.publish(Float64MultiArray(layout=self._layout, data=row))
         self._log_events()
         if self._diagnostics_due:
             self._publish_diagnostics()
-
-    def _state_message(self, out: LawOutput | None, u: float, u_law: float,
-                       state: SafetyState, theta_d: float, theta_d_dot: float,
-                       theta_d_ddot: float, now: float, state_age: float,
-                       ) -> Float64MultiArray:
-        nan = math.nan
-        if out is None:
-            e = e_dot = s = p = u_raw = theta = theta_dot = nan
-            saturated = 0.0
-        else:
-            e, e_dot, s, p, u_raw = out.e, out.e_dot, out.s, out.p, out.u_raw
-            saturated = 1.0 if out.saturated else 0.0
-            theta, theta_dot = theta_d - e, theta_d_dot - e_dot
-        msg = Float64MultiArray(layout=self._layout)
-        msg.data = [e, e_dot, s, p, u_raw, u, saturated, STATE_CODES[state], theta, theta_dot,
-                    theta_d, theta_d_dot, theta_d_ddot, u_law, now, state_age]
-        return msg
 
     # -- steady-clock stall watchdog ---------------------------------------------------
 

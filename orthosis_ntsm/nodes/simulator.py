@@ -54,10 +54,10 @@ from orthosis_ntsm.ros.diagnostics import status_array
 from orthosis_ntsm.ros.diagnostics import WARN
 from orthosis_ntsm.ros.drain import create_draining_subscription
 from orthosis_ntsm.ros.drain import drain
-from orthosis_ntsm.ros.ticker import check_tick_timing
 from orthosis_ntsm.ros.ticker import ClockTicker
 from orthosis_ntsm.ros.qos import DATA_QOS
 from orthosis_ntsm.ros.qos import PROGRESS_QOS
+from orthosis_ntsm.core.node_params import check_tick_timing
 from orthosis_ntsm.core.node_params import SIM_PARAMS
 from orthosis_ntsm.core.topics import CLOCK
 from orthosis_ntsm.core.topics import CURRENT_COMMAND

@@ -35,7 +35,7 @@ from rclpy.clock import TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from orthosis_ntsm.errors import ParameterError
+from orthosis_ntsm.core.node_params import check_tick_timing
 
 
 def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
@@ -46,15 +46,6 @@ def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
 def grid_after(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
     """Return the earliest grid time k x period + offset [ns] after ``t_ns``."""
     return grid_at_or_before(t_ns, period_ns, offset_ns) + period_ns
-
-
-def check_tick_timing(period: float, offset: float, spin: float) -> None:
-    """Raise ParameterError unless ``offset`` and ``spin`` [s] lie in [0, ``period``)."""
-    for name, value in (('tick_offset', offset), ('tick_spin', spin)):
-        if not 0.0 <= value < period:
-            raise ParameterError(
-                f'parameter {name!r} = {value!r} s must lie in [0, {period:g}) s, '
-                'the tick period')
 
 
 POLL_GUARD_NS = 100_000
