@@ -14,7 +14,7 @@ from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.core.law import sliding_variable
 from orthosis_ntsm.core.metrics import tracking_metrics
 from orthosis_ntsm.core.params import NTSM_PARAMS, validated
-from orthosis_ntsm.core.reference import SampledReference, SinusoidReference
+from orthosis_ntsm.core.reference import make_reference, Reference, SampledReference
 from orthosis_sim.scenario import load_scenario, Scenario
 from orthosis_sim.world import SimCore
 
@@ -61,9 +61,9 @@ def surface_gains(gains: Mapping[str, float]) -> dict[str, float]:
     return validated(NTSM_PARAMS, {k: v for k, v in gains.items() if k in names})
 
 
-def reference_of(scenario: Scenario) -> SinusoidReference:
+def reference_of(scenario: Scenario) -> Reference:
     """Return the scenario's reference trajectory."""
-    return SinusoidReference(**scenario.reference)
+    return make_reference(scenario.reference)
 
 
 def simulate(scenario: Scenario | str, law: str = 'ntsm',

@@ -25,7 +25,8 @@ from typing import Any, Callable
 import yaml
 
 from orthosis_ntsm.errors import OrthosisError, ScenarioError
-from orthosis_ntsm.core.reference import SinusoidReference
+from orthosis_ntsm.core.params import PROFILES
+from orthosis_ntsm.core.reference import make_reference
 from orthosis_sim.human import EffortWindow, HumanTorque
 from orthosis_sim.plant import Plant, PlantParams, RANGE_OF_MOTION
 from orthosis_sim.sensor import DEFAULT_COUNTS_PER_REV, Encoder
@@ -63,8 +64,8 @@ class Scenario:
     duration: float
     initial_theta: float
     initial_theta_dot: float
-    reference: dict[str, float]
-    """SinusoidReference keyword arguments: mean, amplitude, frequency, smooth_start."""
+    reference: dict[str, float | str]
+    """make_reference values: profile, mean, amplitude, frequency, smooth_start."""
     human: HumanTorque
     encoder: EncoderConfig
     current_limit: float
@@ -298,15 +299,20 @@ class _Parser:
         theta_dot = self.number(items['theta_dot'], 'initial_state.theta_dot', -10.0, 10.0)
         return theta, theta_dot
 
-    def reference(self, value: Any) -> dict[str, float]:
-        """Return SinusoidReference arguments (paper defaults), checked by the reference."""
-        keys = ('mean', 'amplitude', 'frequency', 'smooth_start')
+    def reference(self, value: Any) -> dict[str, float | str]:
+        """Return make_reference values (paper defaults), checked by the reference."""
+        keys = ('profile', 'mean', 'amplitude', 'frequency', 'smooth_start')
         items = self.mapping(value, 'reference', keys)
-        ref = {'mean': math.pi / 4.0, 'amplitude': math.pi / 6.0, 'frequency': 1.0,
-               'smooth_start': 0.0}
+        profile = items.pop('profile', 'sinusoid')
+        if profile not in PROFILES:
+            raise self.fail('reference.profile', f'must be one of {", ".join(PROFILES)}, '
+                            f'got {profile!r}')
+        ref: dict[str, float | str] = {
+            'profile': profile, 'mean': math.pi / 4.0, 'amplitude': math.pi / 6.0,
+            'frequency': 1.0, 'smooth_start': 0.0}
         ref.update({key: self.number(v, f'reference.{key}') for key, v in items.items()})
         try:
-            SinusoidReference(**ref)
+            make_reference(ref)
         except (OrthosisError, ValueError) as exc:
             raise self.fail('reference', str(exc)) from None
         return ref

@@ -52,3 +52,38 @@ def test_sampled_reference_is_exact_on_its_grid_and_close_between():
     assert 0.0 < worst <= bound
     with pytest.raises(ValueError, match='period'):
         SampledReference(exact, 0.0)
+
+
+def test_multisine_stays_in_its_band_below_the_speed_limit_with_consistent_derivatives():
+    from orthosis_ntsm.core.reference import MAX_REFERENCE_SPEED, MultisineReference
+
+    ref = MultisineReference(mean=1.0, amplitude=0.7, frequency=1.0, smooth_start=2.0)
+    t = np.arange(0.0, 30.0, 1e-3)
+    samples = np.array([ref.sample(x) for x in t])
+    assert samples[0].tolist() == [1.0, 0.0, 0.0]
+    assert np.max(np.abs(samples[:, 0] - 1.0)) == pytest.approx(0.7, rel=1e-3)
+    assert np.max(np.abs(samples[:, 1])) == pytest.approx(ref.peak_speed, rel=1e-3)
+    assert ref.peak_speed < MAX_REFERENCE_SPEED
+    h = 1e-6
+    for x in (0.5, 3.3, 17.0):
+        th0, v0, a0 = ref.sample(x)
+        th1, v1, _ = ref.sample(x + h)
+        assert (th1 - th0) / h == pytest.approx(v0, abs=1e-4)
+        assert (v1 - v0) / h == pytest.approx(a0, abs=1e-3)
+    # Rich: six harmonics, so the speed takes many values at one angle.
+    spectrum = np.abs(np.fft.rfft(samples[5000:5000 + 6283 * 4, 0] - 1.0))
+    assert np.count_nonzero(spectrum > 0.05 * spectrum.max()) >= 6
+
+
+def test_multisine_refuses_a_peak_speed_over_the_limit_and_a_bad_profile():
+    from orthosis_ntsm.errors import ParameterError
+    from orthosis_ntsm.core.reference import make_reference
+
+    with pytest.raises(ParameterError, match='peak speed .* exceeds 2 rad/s'):
+        make_reference({'profile': 'multisine', 'mean': 1.0, 'amplitude': 0.7,
+                        'frequency': 2.0})
+    with pytest.raises(RangeOfMotionError, match='range of motion'):
+        make_reference({'profile': 'multisine', 'mean': 1.0, 'amplitude': 1.1})
+    with pytest.raises(ParameterError, match='profile'):
+        make_reference({'profile': 'chirp'})
+    assert isinstance(make_reference({}), SinusoidReference)

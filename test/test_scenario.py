@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from orthosis_ntsm.errors import ScenarioError
-from orthosis_ntsm.core.reference import SinusoidReference
+from orthosis_ntsm.core.reference import make_reference
 from orthosis_sim.scenario import evaluate_number, load_scenario, scenario_names
 
 SHIPPED = ('comparison', 'dummy', 'subject1', 'subject2', 'subject3')
@@ -31,8 +31,9 @@ def test_if_a_shipped_scenario_loads_then_expect_20s_inside_the_range(name):
     assert scenario.duration == 20.0 and scenario.steps == 20000
     assert scenario.control_period == 1e-3
     assert 0.0 <= scenario.initial_theta <= 2.0 * math.pi / 3.0
-    assert scenario.reference == {'mean': math.pi / 4, 'amplitude': math.pi / 6,
-                                  'frequency': 1.0, 'smooth_start': 0.0}  # section 4
+    assert scenario.reference == {'profile': 'sinusoid', 'mean': math.pi / 4,
+                                  'amplitude': math.pi / 6, 'frequency': 1.0,
+                                  'smooth_start': 0.0}  # section 4
     plant = scenario.make_plant()
     assert plant.substeps == scenario.substeps
     assert scenario.make_encoder().counts_per_rev == scenario.encoder.counts_per_rev
@@ -41,7 +42,7 @@ def test_if_a_shipped_scenario_loads_then_expect_20s_inside_the_range(name):
 @pytest.mark.parametrize('name', SHIPPED)
 def test_if_the_initial_state_is_read_then_expect_eq_47_errors(name):
     scenario = load_scenario(name)
-    theta_d, theta_d_dot, _ = SinusoidReference(**scenario.reference).sample(0.0)
+    theta_d, theta_d_dot, _ = make_reference(scenario.reference).sample(0.0)
     assert theta_d - scenario.initial_theta == pytest.approx(-0.13, abs=1e-12)  # eq. (47)
     assert theta_d_dot - scenario.initial_theta_dot == pytest.approx(0.35, abs=1e-12)
 
@@ -142,3 +143,17 @@ def test_if_the_orthosis_is_overridden_then_expect_it_in_the_plant(tmp_path):
     scenario = load_scenario(str(path))
     assert scenario.plant.torque_constant == pytest.approx(0.05 * 100 * 0.85)
     assert scenario.orthosis.gear_ratio == 100.0
+
+
+def test_the_identification_scenario_is_30s_of_multisine_without_effort_windows():
+    scenario = load_scenario('identification')
+    assert scenario.duration == 30.0 and scenario.windows == ()
+    assert scenario.reference['profile'] == 'multisine'
+    assert make_reference(scenario.reference).sample(0.0) == (scenario.initial_theta, 0.0, 0.0)
+    assert scenario.initial_theta_dot == 0.0
+
+
+def test_a_scenario_with_an_unknown_profile_is_refused(tmp_path):
+    path = write(tmp_path, MINIMAL + 'reference: {profile: chirp}\n')
+    with pytest.raises(ScenarioError, match='reference.profile.*sinusoid, multisine'):
+        load_scenario(path)

@@ -182,3 +182,18 @@ def test_descriptors_carry_unit_and_range(make_harness):
     assert rate.floating_point_range[0].from_value == 1.0
     result = node.set_parameters([Parameter('rate_hz', value=0.5)])[0]
     assert not result.successful and node.get_parameter('rate_hz').value == 1000.0
+
+
+def test_profile_multisine_publishes_the_core_multisine(make_harness):
+    from orthosis_ntsm.core.reference import MultisineReference
+
+    harness = make_harness(time_origin=1.0)
+    harness.tick(T0)
+    result = harness.node.set_parameters([Parameter('profile', value='multisine')])[0]
+    assert result.successful, result.reason
+    msg = harness.tick(T0 + PERIOD)
+    expected = MultisineReference(mean=math.pi / 4, amplitude=math.pi / 6, smooth_start=0.0)
+    assert msg.points[0].positions[0] == expected.sample(2e-3)[0]
+    assert msg.points[0].velocities[0] == expected.sample(2e-3)[1]
+    refused = harness.node.set_parameters([Parameter('profile', value='chirp')])[0]
+    assert not refused.successful and 'profile' in refused.reason

@@ -282,6 +282,7 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
                        'rate_hz': repr(REFERENCE_RATE_HZ),
                        **({'lead': repr(TRAJECTORY_LEAD)} if sim_time else {}),
                        'time_origin': repr(TIME_ORIGIN) if sim_time else '-1.0',
+                       'profile': str(ref.get('profile', 'sinusoid')),
                        **{key: repr(float(ref[key])) for key in
                           ('mean', 'amplitude', 'frequency', 'smooth_start') if key in ref}},
     }

@@ -1,13 +1,28 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""Desired knee trajectories: the paper's sinusoid, with an optional smooth start."""
+"""
+Desired knee trajectories: the paper's sinusoid and a multisine for identification.
+
+Both can fade in smoothly (``smooth_start``) and refuse parameters that would leave the
+range of motion minus ``margin``; ``make_reference`` picks one by its ``profile``.
+"""
 
 from __future__ import annotations
 
 import math
 
-from orthosis_ntsm.errors import RangeOfMotionError
-from orthosis_ntsm.core.params import RANGE_OF_MOTION, TRAJECTORY_PARAMS, validated
+import numpy as np
+
+from orthosis_ntsm.errors import ParameterError, RangeOfMotionError
+from orthosis_ntsm.core.params import RANGE_OF_MOTION, TRAJECTORY_PARAMS, validated, Value
+from orthosis_ntsm.core.safety_params import SAFETY_PARAMS
+
+MAX_REFERENCE_SPEED = float(next(spec.default for spec in SAFETY_PARAMS
+                                 if spec.name == 'max_reference_velocity'))
+"""The controller's default limit on the reference speed [rad/s]; a faster multisine is refused."""
+
+MULTISINE_HARMONICS: tuple[int, ...] = (1, 2, 3, 5, 8, 13)
+"""Harmonics k of the base frequency in the multisine; amplitudes ~1/k (equal speeds)."""
 
 
 def _smoothstep(t: float, duration: float) -> tuple[float, float, float]:
@@ -21,6 +36,21 @@ def _smoothstep(t: float, duration: float) -> tuple[float, float, float]:
     w_dot = 30.0 * x * x * (1.0 - x) ** 2 / duration
     w_ddot = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / duration ** 2
     return w, w_dot, w_ddot
+
+
+def _check_range(mean: float, amplitude: float, margin: float) -> None:
+    """Raise RangeOfMotionError if mean +/- amplitude leaves the range minus the margin."""
+    low, high = RANGE_OF_MOTION[0] + margin, RANGE_OF_MOTION[1] - margin
+    if mean - amplitude < low or mean + amplitude > high:
+        raise RangeOfMotionError(
+            f'reference {mean:.4f} +/- {amplitude:.4f} rad leaves the range '
+            f'of motion minus the margin, [{low:.4f}, {high:.4f}] rad')
+
+
+def _smoothstep_array(t: np.ndarray, duration: float) -> tuple[np.ndarray, ...]:
+    """Return :func:`_smoothstep` at every element of ``t``."""
+    rows = [_smoothstep(float(x), duration) for x in t]
+    return tuple(np.array(column) for column in zip(*rows))
 
 
 class SinusoidReference:
@@ -39,11 +69,7 @@ class SinusoidReference:
         p = validated(TRAJECTORY_PARAMS, {
             'mean': mean, 'amplitude': amplitude, 'frequency': frequency,
             'smooth_start': smooth_start, 'margin': margin})
-        low, high = RANGE_OF_MOTION[0] + p['margin'], RANGE_OF_MOTION[1] - p['margin']
-        if p['mean'] - p['amplitude'] < low or p['mean'] + p['amplitude'] > high:
-            raise RangeOfMotionError(
-                f'reference {p["mean"]:.4f} +/- {p["amplitude"]:.4f} rad leaves the range '
-                f'of motion minus the margin, [{low:.4f}, {high:.4f}] rad')
+        _check_range(p['mean'], p['amplitude'], p['margin'])
         self.mean, self.amplitude = p['mean'], p['amplitude']
         self.frequency, self.smooth_start = p['frequency'], p['smooth_start']
         self.margin = p['margin']
@@ -58,6 +84,89 @@ class SinusoidReference:
         return (self.mean + w * y,
                 w_dot * y + w * y_dot,
                 w_ddot * y + 2.0 * w_dot * y_dot + w * y_ddot)
+
+
+class MultisineReference:
+    """
+    theta_d(t) = mean + w(t) c sum_k (1/k) sin(k frequency t + phi_k), k in MULTISINE_HARMONICS.
+
+    An excitation for identification: several speeds and accelerations at every angle.
+    Schroeder phases phi_k = -pi k_i (k_i - 1) / K (k_i the index) keep the crest factor low;
+    c scales the sum so that its peak over one base period is ``amplitude``. A profile
+    whose peak speed (fade-in included) exceeds MAX_REFERENCE_SPEED is refused.
+    """
+
+    def __init__(self, mean: float = 1.0, amplitude: float = 0.7, frequency: float = 1.0,
+                 smooth_start: float = 2.0, margin: float = 0.05) -> None:
+        p = validated(TRAJECTORY_PARAMS, {
+            'mean': mean, 'amplitude': amplitude, 'frequency': frequency,
+            'smooth_start': smooth_start, 'margin': margin})
+        _check_range(p['mean'], p['amplitude'], p['margin'])
+        if not p['frequency'] > 0.0:
+            raise ParameterError(f'parameter \'frequency\' [rad/s] = {frequency!r} must be '
+                                 '> 0 for the multisine profile')
+        self.mean, self.amplitude = p['mean'], p['amplitude']
+        self.frequency, self.smooth_start = p['frequency'], p['smooth_start']
+        self.margin = p['margin']
+        count = len(MULTISINE_HARMONICS)
+        self._k = np.array(MULTISINE_HARMONICS, dtype=float)
+        self._phase = -np.pi * np.arange(count) * (np.arange(count) - 1.0) / count
+        self._terms = tuple(zip(MULTISINE_HARMONICS, (float(x) for x in self._phase)))
+        grid = np.linspace(0.0, 2.0 * np.pi, 8192, endpoint=False)[:, None] * self._k
+        self._gain = 1.0
+        self._gain = self.amplitude / float(np.max(np.abs(self._shape(grid)[0])))
+        base_period = 2.0 * np.pi / self.frequency
+        t = np.arange(0.0, self.smooth_start + base_period, 1e-3)
+        w, w_dot, _ = _smoothstep_array(t, self.smooth_start)
+        y, y_dot, _ = self._shape(self._k * (self.frequency * t[:, None]))
+        speed = float(np.max(np.abs(w_dot * y + w * y_dot)))
+        self.peak_speed = speed
+        """Peak |theta_d_dot| [rad/s] (sampled at 1 ms over the fade-in and one period)."""
+        if speed > MAX_REFERENCE_SPEED:
+            raise ParameterError(
+                f'multisine reference: peak speed {speed:.3f} rad/s exceeds '
+                f'{MAX_REFERENCE_SPEED:g} rad/s (the controller\'s max_reference_velocity); '
+                'lower amplitude or frequency, or lengthen smooth_start')
+
+    def _shape(self, k_omega_t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the scaled sum and its two time derivatives; rows of k * omega * t."""
+        arg = k_omega_t + self._phase
+        sin, cos = np.sin(arg), np.cos(arg)
+        c, omega = self._gain, self.frequency
+        return (c * np.sum(sin / self._k, axis=-1), c * omega * np.sum(cos, axis=-1),
+                -c * omega * omega * np.sum(self._k * sin, axis=-1))
+
+    def sample(self, t: float) -> tuple[float, float, float]:
+        """Return (theta_d, theta_d_dot, theta_d_ddot) at scenario time ``t`` [s]."""
+        w, w_dot, w_ddot = _smoothstep(t, self.smooth_start)
+        omega, y, y_dot, y_ddot = self.frequency, 0.0, 0.0, 0.0
+        for k, phase in self._terms:
+            arg = k * omega * t + phase
+            sin = math.sin(arg)
+            y += sin / k
+            y_dot += math.cos(arg)
+            y_ddot -= k * sin
+        c = self._gain
+        y, y_dot, y_ddot = c * y, c * omega * y_dot, c * omega * omega * y_ddot
+        return (self.mean + w * y,
+                w_dot * y + w * y_dot,
+                w_ddot * y + 2.0 * w_dot * y_dot + w * y_ddot)
+
+
+Reference = SinusoidReference | MultisineReference
+
+REFERENCE_KEYS = ('mean', 'amplitude', 'frequency', 'smooth_start', 'margin')
+"""The numeric parameters both profiles take."""
+
+
+def make_reference(values: dict[str, Value]) -> Reference:
+    """Return the reference of ``values['profile']`` (default sinusoid) and its numbers."""
+    profile = values.get('profile', 'sinusoid')
+    kind = {'sinusoid': SinusoidReference, 'multisine': MultisineReference}.get(profile)
+    if kind is None:
+        raise ParameterError(f'parameter \'profile\' = {profile!r} must be one of '
+                             'sinusoid, multisine')
+    return kind(**{key: float(values[key]) for key in REFERENCE_KEYS if key in values})
 
 
 Sample = tuple[float, float, float]
@@ -79,7 +188,7 @@ class SampledReference:
     the control loop; the offline simulation uses it to model the same graph.
     """
 
-    def __init__(self, reference: SinusoidReference, period: float) -> None:
+    def __init__(self, reference: Reference, period: float) -> None:
         if not period > 0.0:
             raise ValueError(f'reference period must be > 0 s, got {period!r}')
         self.reference, self.period = reference, float(period)

@@ -1,13 +1,15 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The ``trajectory_publisher`` node: the paper's sinusoidal knee reference on ``reference``.
+The ``trajectory_publisher`` node: the knee reference on ``reference``.
 
 On every tick of a timer on the node's clock (so ``use_sim_time`` works) at time t it
 publishes one trajectory_msgs/JointTrajectory point with theta_d, theta_d_dot and
-theta_d_ddot of :class:`orthosis_ntsm.core.reference.SinusoidReference` at scenario time
-``t - time_origin``, stamped t. The core refuses parameters that would take the reference
-outside the range of motion, so a parameter change that would is rejected with the reason.
+theta_d_ddot of the reference at scenario time ``t - time_origin``, stamped t: the paper's
+sinusoid, or with ``profile:=multisine`` the excitation for identification
+(:mod:`orthosis_ntsm.core.reference`). The core refuses parameters that would take the
+reference outside the range of motion, so a parameter change that would is rejected with
+the reason.
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ from orthosis_ntsm.ros.ticker import ClockTicker
 from orthosis_ntsm.core.params import ParamSpec
 from orthosis_ntsm.core.params import TRAJECTORY_PARAMS
 from orthosis_ntsm.core.params import Value
-from orthosis_ntsm.core.reference import SinusoidReference
+from orthosis_ntsm.core.reference import make_reference as make_core_reference
+from orthosis_ntsm.core.reference import Reference
 from orthosis_ntsm.core.topics import DEFAULT_JOINT
 from orthosis_ntsm.core.topics import REFERENCE
 
@@ -58,7 +61,7 @@ setpoints are still at the controller before its ticks need them.
 SPECS: tuple[ParamSpec, ...] = TRAJECTORY_PARAMS + NODE_PARAMS
 """Every parameter the node declares, in declaration order."""
 
-REFERENCE_KEYS = ('mean', 'amplitude', 'frequency', 'smooth_start', 'margin')
+REFERENCE_KEYS = ('profile', 'mean', 'amplitude', 'frequency', 'smooth_start', 'margin')
 
 MAX_BURST = 10
 """On the wall clock, after a stall longer than this many periods the grid moves on."""
@@ -77,9 +80,9 @@ REFERENCE_QOS = DATA_QOS
 """Reliable, keep last 100, volatile: every setpoint reaches the controller in lock-step."""
 
 
-def make_reference(values: Mapping[str, Value]) -> SinusoidReference:
+def make_reference(values: Mapping[str, Value]) -> Reference:
     """Return the core reference for a parameter set; raises naming the fault."""
-    return SinusoidReference(**{key: float(values[key]) for key in REFERENCE_KEYS})
+    return make_core_reference({key: values[key] for key in REFERENCE_KEYS})
 
 
 class TrajectoryPublisher(Node):
@@ -101,7 +104,7 @@ class TrajectoryPublisher(Node):
         """Number of references published (for tests and diagnostics)."""
 
     @property
-    def reference(self) -> SinusoidReference:
+    def reference(self) -> Reference:
         """Return the reference in force."""
         return self._reference
 
@@ -169,8 +172,9 @@ class TrajectoryPublisher(Node):
 
 parse_args = ros_node_main.node_options(
     NODE_NAME,
-    'Publish the sinusoidal knee reference theta_d = mean + amplitude '
-    'sin(frequency t) on "reference" (trajectory_msgs/JointTrajectory).',
+    'Publish the knee reference (profile sinusoid: theta_d = mean + amplitude '
+    'sin(frequency t); multisine: an excitation for identification) on "reference" '
+    '(trajectory_msgs/JointTrajectory).',
     SPECS)
 """Parse this node's own options (``argv`` without ROS arguments)."""
 
