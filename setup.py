@@ -50,6 +50,7 @@ CONSOLE_SCRIPTS = [
     'orthosis_play = orthosis_ntsm.nodes.player:main',
     'orthosis_replay = orthosis_ntsm.cli.replay:main',
     'orthosis_bag_recover = orthosis_ntsm.cli.recover:main',
+    'orthosis_identify = orthosis_ntsm.cli.identify:main',
 ]
 
 setup(

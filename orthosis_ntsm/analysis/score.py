@@ -218,7 +218,7 @@ def _scenario_windows(manifest: Mapping[str, Any]) -> list[tuple[float, float, s
 # --- alignment ----------------------------------------------------------------------------
 
 
-def _time_axis(series: TopicSeries) -> tuple[np.ndarray, bool]:
+def time_axis(series: TopicSeries) -> tuple[np.ndarray, bool]:
     """Return the header stamps [s] of a series, or its log times when unstamped."""
     log = series.log_time.astype(np.float64) * 1e-9
     stamp = series.stamp
@@ -227,7 +227,7 @@ def _time_axis(series: TopicSeries) -> tuple[np.ndarray, bool]:
     return stamp.astype(np.float64), True
 
 
-def _sorted_unique(t: np.ndarray, keep: str = 'first') -> np.ndarray:
+def sorted_unique(t: np.ndarray, keep: str = 'first') -> np.ndarray:
     """Return indices that sort ``t`` with one sample per distinct time."""
     order = np.argsort(t, kind='stable')
     ts = t[order]
@@ -242,7 +242,7 @@ def _derivative(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.gradient(x, t) if len(t) > 1 else np.zeros_like(x)
 
 
-def _map_log_time(log_ns: np.ndarray, js_log: np.ndarray, js_t: np.ndarray) -> np.ndarray:
+def map_log_time(log_ns: np.ndarray, js_log: np.ndarray, js_t: np.ndarray) -> np.ndarray:
     """
     Put log times [ns] of an unstamped topic on the joint-state time axis [s].
 
@@ -264,8 +264,8 @@ def _within(t: np.ndarray, values: np.ndarray, end: float, period: float) -> tup
 
 def align(path: str, js: TopicSeries, ref: TopicSeries) -> dict[str, Any]:
     """Return theta, theta_d, ... of joint states with the reference interpolated at them."""
-    js_t, js_stamped = _time_axis(js)
-    ref_t, ref_stamped = _time_axis(ref)
+    js_t, js_stamped = time_axis(js)
+    ref_t, ref_stamped = time_axis(ref)
     notes = []
     if js_stamped != ref_stamped:
         js_t = js.log_time.astype(np.float64) * 1e-9
@@ -277,13 +277,13 @@ def align(path: str, js: TopicSeries, ref: TopicSeries) -> dict[str, Any]:
     good = np.isfinite(position) & np.isfinite(js_t)
     if not np.any(good):
         raise BagError(f'{path}: joint_states holds no finite position')
-    js_idx = _sorted_unique(np.where(good, js_t, np.inf))
+    js_idx = sorted_unique(np.where(good, js_t, np.inf))
     js_idx = js_idx[good[js_idx]]
     ref_pos = ref.fields['position']
     ref_ok = np.isfinite(ref_pos) & np.isfinite(ref_t)
     if not np.any(ref_ok):
         raise BagError(f'{path}: reference holds no finite setpoint')
-    ref_idx = _sorted_unique(np.where(ref_ok, ref_t, np.inf), keep='last')
+    ref_idx = sorted_unique(np.where(ref_ok, ref_t, np.inf), keep='last')
     ref_idx = ref_idx[ref_ok[ref_idx]]
     rt = ref_t[ref_idx]
     t = js_t[js_idx]
@@ -445,7 +445,7 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
     js_log = aligned['js_log']
     if CURRENT_COMMAND in series:
         cur = series[CURRENT_COMMAND]
-        ct = _map_log_time(cur.log_time, js_log, t_abs) - t0
+        ct = map_log_time(cur.log_time, js_log, t_abs) - t0
         run.current_t, run.current = _within(ct, cur.fields['data'], t[-1], period)
     else:
         run.notes.append('no current_command in the bag: current scores left out')
@@ -453,11 +453,11 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
         state = series[CONTROLLER_STATE]
         if 'u_raw' in state.labels and state.fields['data'].ndim == 2:
             column = state.labels.index('u_raw')
-            st = _map_log_time(state.log_time, js_log, t_abs) - t0
+            st = map_log_time(state.log_time, js_log, t_abs) - t0
             run.u_raw_t, run.u_raw = _within(st, state.fields['data'][:, column], t[-1], period)
     if HUMAN_TORQUE in series:
         human = series[HUMAN_TORQUE]
-        ht = _map_log_time(human.log_time, js_log, t_abs) - t0
+        ht = map_log_time(human.log_time, js_log, t_abs) - t0
         run.human_t, run.tau_human = _within(ht, human.fields['data'], t[-1], period)
         velocity = np.interp(run.human_t, t, run.theta_dot)
         run.windows = disturbance_windows(run.human_t, run.tau_human, velocity)
