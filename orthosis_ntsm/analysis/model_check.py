@@ -74,6 +74,11 @@ def validate(fit: Fit, records: list[Record]) -> list[dict]:
         first = start - run[0]
         index = run[first:]
         current = np.roll(record.current, fit.lag)[index]
+        known = np.flatnonzero(~np.isfinite(current))
+        if known.size:                       # run until the first period without a current
+            index, current = index[:known[0]], current[:known[0]]
+        if len(index) < 10:
+            continue
         state = (float(theta[first]), float(theta_dot[first]))
         simulated = np.empty(len(index))
         for i in range(len(index)):

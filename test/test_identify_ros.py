@@ -1,0 +1,97 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+orthosis_identify on lock-step bags of orthosis_experiment, and its parameter file in a node.
+
+Two runs of the identification scenario, shared by the tests: one on a changed orthosis,
+one on another changed orthosis with wearer efforts the tool is not told of.
+"""
+
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+import rclpy
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import conftest  # noqa: E402
+from identify_helpers import check_bound, relative_errors  # noqa: E402
+from identify_helpers import scenario_text, TOLERANCE, truth  # noqa: E402
+from orthosis_ntsm.ros import params as ros_params  # noqa: E402
+from orthosis_ntsm.nodes.controller import ControllerNode, SPECS  # noqa: E402
+from orthosis_sim.scenario import load_scenario  # noqa: E402
+
+pytestmark = [pytest.mark.ros]
+RUN_TIMEOUT = 240.0
+RUNS = {'clean': {'plant': 'high_gear_light_rotor'},
+        'efforts': {'plant': 'low_gear_heavy_segment', 'efforts': True}}
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory) -> dict[str, tuple[Path, object]]:
+    """Run orthosis_experiment in lock-step on each scenario; return {name: (DIR, scenario)}."""
+    folder = tmp_path_factory.mktemp('identify_runs')
+    out = {}
+    for name, change in RUNS.items():
+        path = folder / f'{name}.yaml'
+        path.write_text(scenario_text(**change))
+        domain = next(conftest._DOMAIN_IDS)
+        env = dict(conftest.os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                   ROS_DOMAIN_ID=str(domain))
+        done = subprocess.run(
+            [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', str(path),
+             '--mode', 'lockstep', '--out', str(folder / name), '--domain-id', str(domain)],
+            env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+        assert done.returncode == 0, done.stdout + done.stderr
+        out[name] = (folder / name, load_scenario(path))
+    return out
+
+
+def identify_json(*args) -> dict:
+    done = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.cli.identify', '--json',
+                           *map(str, args)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name,factor', [('clean', 1.0), ('efforts', 2.0)])
+def test_lockstep_bags_meet_the_targets(runs, name, factor, tmp_path):
+    folder, scenario = runs[name]
+    manifest = json.loads((folder / 'manifest.json').read_text())
+    assert manifest['parameters']['/trajectory_publisher']['profile'] == 'multisine'
+    result = identify_json(folder, '--out', tmp_path / 'report')
+    true = truth(scenario)
+    errors = relative_errors(result, true)
+    for key, error in errors.items():
+        assert abs(error) <= factor * TOLERANCE[key], errors
+    # SI from the effort in joint_states: cm and J of the plant.
+    assert result['torque_constant'] == pytest.approx(scenario.plant.torque_constant, rel=0.01)
+    assert result['inertia'] == pytest.approx(scenario.plant.inertia, rel=0.05)
+    coverage, size = check_bound(result['bound'], true)
+    assert coverage >= 1.0 and size <= 2.0, (coverage, size)
+    assert result['validation'][0]['rms_error'] < 0.01
+    assert (tmp_path / 'report' / 'ntsm_identified.yaml').is_file()
+
+
+@pytest.mark.slow
+def test_the_parameter_file_of_a_lockstep_run_loads_in_a_live_controller(runs, tmp_path):
+    folder, _scenario = runs['clean']
+    identify_json(folder, '--out', tmp_path / 'report')
+    path = tmp_path / 'report' / 'ntsm_identified.yaml'
+    ctx = rclpy.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=ctx,
+               domain_id=next(conftest._DOMAIN_IDS))
+    try:
+        node = ControllerNode(context=ctx)
+        values = ros_params.read(node, SPECS)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    import yaml
+    wanted = yaml.safe_load(path.read_text())['/**']['ros__parameters']
+    assert {key: values[key] for key in wanted} == wanted
+    assert wanted['a1'] != 1.5                         # not the defaults
