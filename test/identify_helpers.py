@@ -61,8 +61,8 @@ def check_bound(bound: dict, true: dict, band: Band = Band()) -> tuple[float, fl
     max lambda phi P over max |f| (what the true |f| needs).
     """
     theta, theta_dot = band.grid()
-    g, v, c = (true[n] for n in ('gravity_per_inertia', 'viscous_per_inertia',
-                                  'coulomb_per_inertia'))
+    names = ('gravity_per_inertia', 'viscous_per_inertia', 'coulomb_per_inertia')
+    g, v, c = (true[n] for n in names)
     f = np.abs(g * np.cos(theta) - v * theta_dot - c * np.sign(theta_dot))
     cover = bound['lambda'] * true['phi'] * p_of(bound, theta, theta_dot)
     assert np.allclose(f.max(), abs_f_bound((g, v, c), theta, theta_dot).max())

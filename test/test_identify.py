@@ -145,8 +145,8 @@ def write_driver_bag(path: Path, result, storage: str, joint: str,
             if gap[0] <= t < gap[1]:
                 continue
             t_ns = round((100.0 + t) * 1e9)
-            stamp = types['builtin_interfaces/msg/Time'](sec=t_ns // 10**9,
-                                                          nanosec=t_ns % 10**9)
+            time_type = types['builtin_interfaces/msg/Time']
+            stamp = time_type(sec=t_ns // 10**9, nanosec=t_ns % 10**9)
             msg = js_type(header=types['std_msgs/msg/Header'](stamp=stamp, frame_id=''),
                           name=['hip', joint], position=np.array([0.3, theta]),
                           velocity=np.zeros(0), effort=np.zeros(0))
@@ -223,3 +223,18 @@ def test_bad_input_is_one_line_and_exit_code_2(default_bag, capsys, args, fault)
     code, out, err = run_cli(args, capsys)
     assert code == 2 and out == ''
     assert len(err.strip().splitlines()) == 1 and fault in err, err
+
+
+def test_short_holes_are_filled_on_the_grid_and_long_ones_stay_gaps():
+    from orthosis_ntsm.analysis.identify_io import regular
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    keep = np.ones(len(t), dtype=bool)
+    keep[100:105] = False                 # 5 ms hole: filled
+    keep[500:560] = False                 # 60 ms: a gap
+    grid, position, current, holes = regular(t[keep], np.sin(t[keep]), t[keep] * 10.0)
+    assert holes == 1
+    assert len(grid) == len(t) - 60 and np.allclose(grid[:500], t[:500])
+    assert np.allclose(position[100:105], np.sin(t[100:105]), atol=1e-6)
+    assert np.all(current[100:105] == current[99])        # held, as a driver does
+    assert np.max(np.diff(grid)) == pytest.approx(0.061)

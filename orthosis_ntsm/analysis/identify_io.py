@@ -24,6 +24,28 @@ from orthosis_ntsm.core.topics import DEFAULT_JOINT
 from orthosis_ntsm.errors import BagError
 
 TOPICS = ('joint_states', 'current_command')
+MAX_HOLE_S = 0.02
+"""Missing joint states up to this long [s] are filled on the period grid; longer is a gap."""
+
+
+def regular(t: np.ndarray, position: np.ndarray, current: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """
+    Return t, position, current on the median-period grid, and the number of holes filled.
+
+    Inside each run without a gap the angle is interpolated linearly and the current held
+    (what a driver applies between two states); a step longer than MAX_HOLE_S stays a gap.
+    """
+    steps = np.diff(t)
+    h = float(np.median(steps))
+    runs = np.split(np.arange(len(t)), np.flatnonzero(steps > MAX_HOLE_S) + 1)
+    parts, holes = [], int(np.count_nonzero((steps > 1.5 * h) & (steps <= MAX_HOLE_S)))
+    for run in runs:
+        tr = t[run]
+        grid = tr[0] + h * np.arange(int(round((tr[-1] - tr[0]) / h)) + 1)
+        held = np.clip(np.searchsorted(tr, grid + 1e-3 * h, side='right') - 1, 0, len(run) - 1)
+        parts.append((grid, np.interp(grid, tr, position[run]), current[run][held]))
+    return (*(np.concatenate(column) for column in zip(*parts)), holes)
 
 
 def _held_commands(cmd_t: np.ndarray, current: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -86,4 +108,7 @@ def load_record(path: str | Path, joint: str = DEFAULT_JOINT) -> Record:
     else:
         applied = held
         notes.append('current from current_command, held until the next joint state')
-    return Record(str(path), t - t[0], theta, applied, cm, notes)
+    t, theta, applied, holes = regular(t - t[0], theta, applied)
+    if holes:
+        notes.append(f'{holes} holes of up to {MAX_HOLE_S * 1e3:g} ms filled on the period grid')
+    return Record(str(path), t, theta, applied, cm, notes)

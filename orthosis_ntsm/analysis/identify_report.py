@@ -18,6 +18,7 @@ from orthosis_ntsm.analysis.model_check import PAPER, pessimistic  # noqa: E402
 from orthosis_ntsm.analysis.report import build_atomically  # noqa: E402
 
 PARAMS_FILE = 'ntsm_identified.yaml'
+PER_INERTIA = ('phi', 'gravity_per_inertia', 'viscous_per_inertia', 'coulomb_per_inertia')
 UNITS = {'phi': 'rad/(s^2 A)', 'gravity_per_inertia': 'rad/s^2', 'viscous_per_inertia': '1/s',
          'coulomb_per_inertia': 'rad/s^2', 'inertia': 'kg m^2', 'gravity_torque': 'N m',
          'viscous_friction': 'N m s/rad', 'coulomb_friction': 'N m',
@@ -63,30 +64,29 @@ def validation_figure(path: Path, run: dict) -> Path:
 
 
 def bound_figure(path: Path, fit: Fit, bound: dict, band: Band) -> Path:
-    """Draw lambda phi P (proposed and paper's) against |f| along the band at top speed."""
+    """Draw lambda phi P (proposed and paper's) against |f| along the band, two speeds."""
     theta = np.linspace(band.low, band.high, 200)
     phi_low, g_up, v_up, c_up = pessimistic(fit, bound['k_sigma'])
     phi, g, v, c = fit.values
     lam = bound['lambda']
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for speed, ls in ((band.speed, '-'), (1e-9, ':')):
-        label = f'|theta_dot| = {speed:.2g} rad/s' if speed > 1e-6 else 'theta_dot -> 0'
-        ax.plot(theta, abs_f_bound((abs(g), max(v, 0), max(c, 0)), theta, speed), color='0.3',
-                ls=ls, label=f'|f| identified, {label}')
-        ax.plot(theta, abs_f_bound((g_up, v_up, c_up), theta, speed), color='C3', ls=ls,
-                label=f'|f| pessimistic ({bound["k_sigma"]:g} sigma)')
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, speed, title in ((axes[0], band.speed, f'|theta_dot| = {band.speed:.3g} rad/s'),
+                             (axes[1], 0.0, 'theta_dot -> 0')):
+        ax.plot(theta, abs_f_bound((abs(g), max(v, 0.0), max(c, 0.0)), theta, speed),
+                color='0.3', label='|f|, identified')
+        ax.plot(theta, abs_f_bound((g_up, v_up, c_up), theta, speed), color='C3', ls='--',
+                label=f'|f|, pessimistic ({bound["k_sigma"]:g} std)')
         if bound['a0'] is not None:
-            ax.plot(theta, lam * phi_low * p_of(bound, theta, speed), color='C0', ls=ls,
-                    label='lambda phi_low P proposed')
-        ax.plot(theta, lam * phi_low * p_of(PAPER, theta, speed), color='C2', ls=ls,
-                label='lambda phi_low P paper')
-    ax.set_yscale('log')
-    ax.set_xlabel(r'$\theta$ [rad] (reference band)')
-    ax.set_ylabel(r'[rad/s$^2$]')
-    handles, labels = ax.get_legend_handles_labels()
-    unique = dict(zip(labels, handles))
-    ax.legend(unique.values(), unique.keys(), fontsize=7, loc='best')
-    ax.set_title('ineq. (31): lambda phi P >= |f| (solid: top speed, dotted: at rest)')
+            ax.plot(theta, lam * phi_low * p_of(bound, theta, speed), color='C0',
+                    label='lambda phi P, proposed')
+        ax.plot(theta, lam * phi_low * p_of(PAPER, theta, speed), color='C2', ls=':',
+                label='lambda phi P, paper (2, 1.5, 0.5)')
+        ax.set_yscale('log')
+        ax.set_xlabel(r'$\theta$ [rad] (reference band)')
+        ax.set_title(title, fontsize=10)
+    axes[0].set_ylabel(r'[rad/s$^2$]')
+    axes[1].legend(fontsize=8, loc='lower left')
+    fig.suptitle('ineq. (31): lambda phi P >= |f| of the passive plant', fontsize=11)
     return _save(fig, path)
 
 
@@ -122,8 +122,7 @@ def _markdown(result: dict[str, Any], figures: list[str]) -> str:
     lines = ['# Identification of eq. (3)', '',
              f'Bags: {", ".join(result["bags"])}.', '',
              'Per unit inertia (theta\'\' = phi i + g cos theta - v theta\' - c sgn theta\'):',
-             '', *_table(result, ('phi', 'gravity_per_inertia', 'viscous_per_inertia',
-                                 'coulomb_per_inertia')), '']
+             '', *_table(result, PER_INERTIA), '']
     if 'inertia' in result:
         lines += ['In SI, with cm from ' + result['torque_constant_source'] + ':', '',
                   *_table(result, ('torque_constant', 'inertia', 'gravity_torque',
