@@ -31,9 +31,15 @@ TOLERANCE = {'phi': 0.05, 'gravity_per_inertia': 0.05, 'viscous_per_inertia': 0.
 """The issue's targets, relative."""
 
 
-def scenario_text(plant: str | None = None, efforts: bool = False, extra: str = '') -> str:
-    """Return the identification scenario with a changed orthosis and/or effort windows."""
+DUMMY = (REPO_ROOT / 'config' / 'scenarios' / 'dummy.yaml').read_text()
+"""The paper's dummy test: sinusoid, an assistive and a resistive effort (8-12, 14-18 s)."""
+
+
+def scenario_text(plant: str | None = None, efforts: bool = False, extra: str = '',
+                  dummy: bool = False) -> str:
+    """Return the identification (or dummy) scenario with a changed orthosis and efforts."""
     text = BASE.replace('human: {}\n', EFFORTS) if efforts else BASE
+    text = DUMMY if dummy else text
     if plant is not None:
         items = ', '.join(f'{k}: {v!r}' for k, v in PLANTS[plant].items())
         text += f'orthosis: {{{items}}}\n'

@@ -29,9 +29,9 @@ from orthosis_sim.scenario import load_scenario  # noqa: E402
 
 
 @functools.lru_cache(maxsize=None)
-def _offline(folder: Path, plant, efforts: bool, extra: str):
-    path = folder / f'{plant}-{efforts}-{len(extra)}-{hash(extra) % 10**6}.yaml'
-    path.write_text(scenario_text(plant, efforts, extra))
+def _offline(folder: Path, plant, efforts: bool, extra: str, dummy: bool):
+    path = folder / f'{plant}-{efforts}-{dummy}-{len(extra)}-{hash(extra) % 10**6}.yaml'
+    path.write_text(scenario_text(plant, efforts, extra, dummy))
     scenario = load_scenario(path)
     return scenario, simulate(scenario)
 
@@ -41,9 +41,9 @@ def scenario_dir(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp('scenarios')
 
 
-def offline_run(folder: Path, _name: str, plant=None, efforts=False, extra=''):
+def offline_run(folder: Path, _name: str, plant=None, efforts=False, extra='', dummy=False):
     """Return (scenario, SimResult) of the identification scenario (one run per change)."""
-    return _offline(folder, plant, efforts, extra)
+    return _offline(folder, plant, efforts, extra, dummy)
 
 
 def record_of(result) -> Record:
@@ -99,6 +99,18 @@ def test_effort_stretches_are_left_out_and_the_targets_hold_twice(scenario_dir, 
         ident.OUTLIER_FACTOR = ident_factor
     errors = relative_errors(plain.as_dict(), true)
     assert max(abs(errors['viscous_per_inertia']), abs(errors['coulomb_per_inertia'])) > 0.4
+
+
+@pytest.mark.parametrize('plant', [None, 'low_gear_heavy_segment'])
+def test_the_papers_dummy_test_with_its_efforts_meets_twice_the_targets(scenario_dir, plant):
+    # The shipped dummy scenario (sinusoid; efforts 8-12 s and 14-18 s, half the fitted
+    # 16 s), on the default and on a changed orthosis.
+    scenario, result = offline_run(scenario_dir, 'dummy', plant=plant, dummy=True)
+    fit = identify([record_of(result)])
+    assert_within(fit.as_dict(), truth(scenario), factor=2.0)
+    spans = [(a, b) for _, a, b in fit.rejected_stretches]
+    for start, end in ((8.5, 11.5), (14.5, 15.6)):       # the fit ends at 16 s - 0.3 s
+        assert any(a <= start and b >= end for a, b in spans), spans
 
 
 def test_saturated_current_samples_are_left_out(scenario_dir, tmp_path):

@@ -3,8 +3,8 @@
 """
 orthosis_identify on lock-step bags of orthosis_experiment, and its parameter file in a node.
 
-Two runs of the identification scenario, shared by the tests: one on a changed orthosis,
-one on another changed orthosis with wearer efforts the tool is not told of.
+Two lock-step runs, shared by the tests: the identification scenario on a changed orthosis,
+and the paper's dummy test (with its efforts, which the tool is not told of) on another.
 """
 
 import json
@@ -27,7 +27,7 @@ from orthosis_sim.scenario import load_scenario  # noqa: E402
 pytestmark = [pytest.mark.ros]
 RUN_TIMEOUT = 240.0
 RUNS = {'clean': {'plant': 'high_gear_light_rotor'},
-        'efforts': {'plant': 'low_gear_heavy_segment', 'efforts': True}}
+        'efforts': {'plant': 'low_gear_heavy_segment', 'dummy': True}}
 
 
 @pytest.fixture(scope='module')
@@ -62,7 +62,8 @@ def identify_json(*args) -> dict:
 def test_lockstep_bags_meet_the_targets(runs, name, factor, tmp_path):
     folder, scenario = runs[name]
     manifest = json.loads((folder / 'manifest.json').read_text())
-    assert manifest['parameters']['/trajectory_publisher']['profile'] == 'multisine'
+    profile = manifest['parameters']['/trajectory_publisher']['profile']
+    assert profile == ('multisine' if name == 'clean' else 'sinusoid')
     result = identify_json(folder, '--out', tmp_path / 'report')
     true = truth(scenario)
     errors = relative_errors(result, true)

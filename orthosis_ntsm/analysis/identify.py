@@ -10,9 +10,10 @@ both sides keeps the equation exact for filtered signals, so theta'' and theta' 
 derivatives of L[theta] and the regressors are L[i], L[cos theta], L[sgn theta'].
 Left out of the fit: segment edges, samples near a velocity reversal (stick-slip, where
 friction is static and unknown), near a saturated current, and stretches where something
-else pushed (a wearer): the fit is trimmed by stretches (LTS-style: refit on the better
-half of the 0.5 s blocks, then keep every block whose residual RMS is within
-``OUTLIER_FACTOR`` of the kept blocks' median). So up to half the record may be disturbed.
+else pushed (a wearer): the fit is trimmed by 0.5 s blocks, from a robust start (least
+quantile of squares over random block sets) to the blocks whose residual RMS is within
+``OUTLIER_FACTOR`` of the kept blocks' median. Undisturbed stretches must be the largest
+consistent share of the record, at least START_QUANTILE of it.
 """
 
 from __future__ import annotations
@@ -38,6 +39,13 @@ BLOCK_S = 0.5
 """Length of the stretches the trimming judges [s]."""
 OUTLIER_FACTOR = 3.0
 """A block whose residual RMS exceeds this times the kept blocks' median is left out."""
+START_TRIALS = 300
+"""Random block sets tried for the robust start."""
+START_BLOCKS = 4
+"""Blocks in each random set."""
+START_QUANTILE = 0.3
+"""The start minimises this quantile of the block RMS: undisturbed blocks must be the
+largest consistent share of the record, at least this fraction of it."""
 GAP_FACTOR = 1.5
 """A step between joint states longer than this times the median period is a gap."""
 
@@ -180,26 +188,59 @@ def _blocks(segments: list[Segment]) -> list[tuple[int, np.ndarray]]:
 
 def trimmed_fit(x: np.ndarray, y: np.ndarray,
                 blocks: list[tuple[int, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """Return (estimate, kept-row mask) of the block-trimmed least squares."""
-    rms = np.empty(len(blocks))
+    """
+    Return (estimate, kept-row mask) of the block-trimmed least squares.
+
+    Start: of the fit on all blocks and on START_TRIALS random sets of START_BLOCKS blocks,
+    the one whose block residual RMS has the smallest START_QUANTILE quantile over the
+    whole record (least quantile of squares, by blocks). Then keep the blocks within
+    OUTLIER_FACTOR of the kept blocks' median RMS and refit, until the set is stable.
+    """
+    starts = np.array([rows[0] for _, rows in blocks])
+    counts = np.array([len(rows) for _, rows in blocks])
+
+    def block_rms(estimate: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.add.reduceat((y - x @ estimate) ** 2, starts) / counts)
+
+    def rows_of(chosen: np.ndarray) -> np.ndarray:
+        mask = np.zeros(len(y), dtype=bool)
+        for b in chosen:
+            mask[blocks[b][1]] = True
+        return mask
+
+    theta, best = _robust_start(x, y, starts, counts)
     keep = np.ones(len(y), dtype=bool)
-    theta = _solve(x, y)
+    scale = best
     for rounds in range(20):
-        residual = y - x @ theta
-        for b, (_, rows) in enumerate(blocks):
-            rms[b] = np.sqrt(np.mean(residual[rows] ** 2))
-        if rounds == 0:
-            good = rms <= np.median(rms)
-        else:
-            good = rms <= OUTLIER_FACTOR * np.median(rms[good])
-        new_keep = np.zeros(len(y), dtype=bool)
-        for b in np.flatnonzero(good):
-            new_keep[blocks[b][1]] = True
-        if rounds > 1 and np.array_equal(new_keep, keep):
+        good = block_rms(theta) <= OUTLIER_FACTOR * scale
+        new_keep = rows_of(np.flatnonzero(good))
+        if rounds > 0 and np.array_equal(new_keep, keep):
             break
         keep = new_keep
         theta = _solve(x[keep], y[keep])
+        scale = float(np.median(block_rms(theta)[good]))
     return theta, keep
+
+
+def _robust_start(x: np.ndarray, y: np.ndarray, starts: np.ndarray,
+                  counts: np.ndarray) -> tuple[np.ndarray, float]:
+    """Return the start estimate of trimmed_fit and its score, from per-block sums."""
+    gram = np.add.reduceat(x[:, :, None] * x[:, None, :], starts)      # (blocks, p, p)
+    cross = np.add.reduceat(x * y[:, None], starts)                     # (blocks, p)
+    square = np.add.reduceat(y * y, starts)                             # (blocks,)
+    rng = np.random.default_rng(0)
+    size = min(START_BLOCKS, len(starts))
+    sets = np.array([rng.choice(len(starts), size, replace=False)
+                     for _ in range(START_TRIALS)])
+    gram_sets = np.concatenate((gram.sum(0)[None], gram[sets].sum(1)))
+    cross_sets = np.concatenate((cross.sum(0)[None], cross[sets].sum(1)))
+    ok = np.linalg.matrix_rank(gram_sets) == x.shape[1]
+    trials = np.linalg.solve(gram_sets[ok], cross_sets[ok][:, :, None])[:, :, 0]
+    ss = (square[None] - 2.0 * trials @ cross.T
+          + np.einsum('tj,bjk,tk->tb', trials, gram, trials))
+    scores = np.quantile(np.sqrt(np.maximum(ss, 0.0) / counts), START_QUANTILE, axis=1)
+    best = int(np.argmin(scores))
+    return trials[best], float(scores[best])
 
 
 def _stack(segments: list[Segment]) -> tuple[np.ndarray, np.ndarray]:
