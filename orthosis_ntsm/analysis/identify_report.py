@@ -42,7 +42,7 @@ def fit_figure(path: Path, fit: Fit, records: list[Record]) -> Path:
     ax.legend(keep.values(), keep.keys(), loc='upper right', fontsize=8)
     ax.set_xlabel('t [s]')
     ax.set_ylabel(r'$\ddot\theta$ [rad/s$^2$]')
-    ax.set_title(f'fit, {records[0].name}: residual RMS {fit.residual_rms:.3g} rad/s$^2$')
+    ax.set_title(f'fit (first bag): residual RMS {fit.residual_rms:.3g} rad/s$^2$')
     return _save(fig, path)
 
 
