@@ -20,15 +20,19 @@ def test_default_is_the_papers_sinusoid():
         assert th_ddot == pytest.approx(-math.pi / 6 * math.sin(t))
 
 
-def test_smooth_start_begins_at_rest_and_derivatives_are_consistent():
-    ref = SinusoidReference(smooth_start=2.0)
-    assert ref.sample(0.0) == (math.pi / 4, 0.0, 0.0)
-    h = 1e-6
-    for t in (0.3, 1.0, 1.7):
+def assert_derivatives_consistent(ref, times, h: float = 1e-6) -> None:
+    """Check theta_d_dot and theta_d_ddot against forward differences at ``times``."""
+    for t in times:
         th0, v0, a0 = ref.sample(t)
         th1, v1, _ = ref.sample(t + h)
         assert (th1 - th0) / h == pytest.approx(v0, abs=1e-4)
         assert (v1 - v0) / h == pytest.approx(a0, abs=1e-3)
+
+
+def test_smooth_start_begins_at_rest_and_derivatives_are_consistent():
+    ref = SinusoidReference(smooth_start=2.0)
+    assert ref.sample(0.0) == (math.pi / 4, 0.0, 0.0)
+    assert_derivatives_consistent(ref, (0.3, 1.0, 1.7))
     assert ref.sample(5.0)[0] == pytest.approx(SinusoidReference().sample(5.0)[0])
 
 
@@ -64,12 +68,7 @@ def test_multisine_stays_in_its_band_below_the_speed_limit_with_consistent_deriv
     assert np.max(np.abs(samples[:, 0] - 1.0)) == pytest.approx(0.7, rel=1e-3)
     assert np.max(np.abs(samples[:, 1])) == pytest.approx(ref.peak_speed, rel=1e-3)
     assert ref.peak_speed < MAX_REFERENCE_SPEED
-    h = 1e-6
-    for x in (0.5, 3.3, 17.0):
-        th0, v0, a0 = ref.sample(x)
-        th1, v1, _ = ref.sample(x + h)
-        assert (th1 - th0) / h == pytest.approx(v0, abs=1e-4)
-        assert (v1 - v0) / h == pytest.approx(a0, abs=1e-3)
+    assert_derivatives_consistent(ref, (0.5, 3.3, 17.0))
     # Rich: six harmonics, so the speed takes many values at one angle.
     spectrum = np.abs(np.fft.rfft(samples[5000:5000 + 6283 * 4, 0] - 1.0))
     assert np.count_nonzero(spectrum > 0.05 * spectrum.max()) >= 6
