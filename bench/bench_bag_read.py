@@ -23,8 +23,12 @@ import time
 from rosbags.highlevel import AnyReader
 
 from orthosis_ntsm.bag.reader import read_series
-from orthosis_ntsm.bag.writer import BagWriter, sample_messages
+from orthosis_ntsm.bag.writer import BagWriter
+from orthosis_ntsm.core.node_params import STORAGES
 from orthosis_ntsm.core.topics import CONTRACT
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from bag_samples import sample_messages  # noqa: E402
 
 DEFAULT_JSON = Path(__file__).resolve().parent / 'results' / 'bench_bag_read.json'
 TARGET_S = 2.0
@@ -77,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
-        for storage in ('mcap', 'sqlite3'):
+        for storage in STORAGES:
             path = Path(tmp) / f'bench_{storage}'
             start = time.perf_counter()
             messages = write_bag(path, storage, args.duration, args.rate)
