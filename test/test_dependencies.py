@@ -19,7 +19,8 @@ ROSDEP_KEY = {
     'trajectory_msgs': 'trajectory_msgs', 'rosgraph_msgs': 'rosgraph_msgs',
     'std_srvs': 'std_srvs', 'diagnostic_msgs': 'diagnostic_msgs',
     'launch': 'launch', 'launch_ros': 'launch_ros',
-    'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
+    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib',
     'rosbags': 'python3-rosbags-pip', 'lz4': 'python3-rosbags-pip',
     'backports': 'python3-rosbags-pip',
 }
