@@ -178,9 +178,11 @@ def test_clock_drives_a_live_controller(bag, ros_env):
 
     listener = _Listener(int(ros_env['ROS_DOMAIN_ID']), '/controller_state',
                          Float64MultiArray, QoSProfile(depth=1000), enough)
+    # The law is judged on the recorded velocity (0 in this bag), not on an estimate.
     controller = subprocess.Popen(
         [sys.executable, '-m', 'orthosis_ntsm.nodes.controller', '--ros-args', '-p',
-         'use_sim_time:=true', '-p', 'filter_cutoff_hz:=0.0'], env=ros_env,
+         'use_sim_time:=true', '-p', 'filter_cutoff_hz:=0.0', '-p',
+         'estimate_velocity:=false'], env=ros_env,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     player = None
     try:
@@ -203,8 +205,8 @@ def test_clock_drives_a_live_controller(bag, ros_env):
         np.testing.assert_allclose([x['theta_d'] for x in ticks],
                                    np.pi / 4 + np.pi / 6 * np.sin(t), atol=2e-3)
         np.testing.assert_allclose([x['e'] for x in ticks], -0.1, atol=2e-3)
-        # The joint sits still 0.1 rad above a reference moving up at ~0.45 rad/s:
-        # s = e + 3 |e_dot|^1.5 ~ -0.1 + 0.9 > 0 (eq. (15)), so the law pushes up.
+        # The joint is recorded 0.1 rad above a reference moving up at ~0.45 rad/s, with
+        # velocity 0: s = e + 3 |e_dot|^1.5 ~ -0.1 + 0.9 > 0 (eq. (15)), so the law pushes up.
         assert all(x['u_raw'] > 0.0 for x in ticks)
     finally:
         for proc in (player, controller):
