@@ -76,7 +76,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     score = json.loads(proc.stdout)
     score.update(score.get('bounds') or {})
     for key in ('max_error', 'rms_error', 'rms_error_after_transient', 'reach_time',
-                'reach_time_bound', 'settle_time', 'settle_time_bound', 'rms_current',
+                'reach_time_bound', 'settle_time', 'settle_time_bound', 'boundary_time',
+                'residual_mean_error', 'residual_max_error', 'settle_times', 'rms_current',
                 'peak_current', 'chattering'):
         value = score.get(key)
         text = 'n/a' if value is None else f'{value:.4g}' if isinstance(value, float) else value
