@@ -43,6 +43,20 @@ def test_simulate_json_and_figures(tmp_path):
     assert all((tmp_path / n).stat().st_size > 10_000 for n in names)
 
 
+def test_simulate_says_which_sensing_ran():
+    def sensing(*extra):
+        proc = run('orthosis_ntsm.cli.simulate', '--scenario', 'dummy', '--duration', '0.5',
+                   '--json', *extra)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout)['sensing']
+
+    default = sensing()
+    assert default['sensing'] == 'encoder' and default['placement'] == 'motor'
+    assert default['resolution_rad'] == pytest.approx(2 * 3.141592653589793 / (2048 * 130))
+    assert sensing('--ideal-sensing') == {'sensing': 'ideal', 'position': 'exact',
+                                          'velocity': 'exact'}
+
+
 @pytest.mark.parametrize('args,needle', [
     (('--scenario', 'nowhere'), "unknown scenario 'nowhere'"),
     (('--scenario', 'dummy', '--gain', 'gamma_s=3'), "'gamma_s'"),

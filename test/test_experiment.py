@@ -15,7 +15,8 @@ from orthosis_ntsm.cli.experiment import parse_param
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 RUN_TIMEOUT = 120.0
-MANIFEST_FIELDS = ('scenario', 'mode', 'duration', 'controller', 'parameters', 'version',
+MANIFEST_FIELDS = ('scenario', 'mode', 'duration', 'controller', 'sensing', 'parameters',
+                   'version',
                    'git_describe', 'domain_id', 'start_time', 'end_time', 'exit_codes',
                    'status', 'nodes', 'orphans')
 NODES = ('orthosis_sim', 'ntsm_controller', 'trajectory_publisher', 'bag_recorder')
@@ -56,6 +57,32 @@ def test_rt_priority_goes_to_the_loop_nodes_of_the_mode(tmp_path, mode, loop):
     assert prioritised() == {key: ('50' if key in loop else None)
                              for key in ('recorder', 'sim', 'controller', 'trajectory')}
     assert set(prioritised('--rt-priority', '0').values()) == {None}
+
+
+def test_ideal_sensing_reaches_simulator_and_controller_and_the_manifest(tmp_path):
+    from orthosis_ntsm.bag.manifest import sensing_of
+    from orthosis_ntsm.cli.experiment import build_parser, node_specs
+    from orthosis_sim.scenario import load_scenario
+
+    def params(scenario, *extra):
+        args = build_parser().parse_args(
+            ['--scenario', 'dummy', '--out', str(tmp_path), *extra])
+        return {spec.key: spec.ros_args for spec in node_specs(args, scenario, 1.0)}, args
+
+    dummy = load_scenario('dummy')
+    default, args = params(dummy)
+    assert not any(a.startswith(('ideal_sensing:=', 'estimate_velocity:='))
+                   for spec in default.values() for a in spec)
+    assert sensing_of(dummy, args.param)['controller_velocity'] == 'observer'
+    assert sensing_of(dummy, args.param)['placement'] == 'motor'
+    ideal, args = params(dummy.with_ideal_sensing(), '--ideal-sensing')
+    assert 'ideal_sensing:=true' in ideal['sim']
+    assert 'estimate_velocity:=false' in ideal['controller']
+    assert sensing_of(dummy.with_ideal_sensing(), args.param) == {
+        'sensing': 'ideal', 'position': 'exact', 'velocity': 'exact',
+        'controller_velocity': 'joint_states'}
+    _, args = params(dummy, '--param', 'controller.velocity_estimator:=levant')
+    assert sensing_of(dummy, args.param)['controller_velocity'] == 'levant'
 
 
 def test_cpu_affinity_goes_to_the_named_nodes_only(tmp_path):
