@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import yaml
 
-from orthosis_ntsm.errors import OrthosisError, ScenarioError
+from orthosis_ntsm.errors import one_line, OrthosisError, ScenarioError
 from orthosis_ntsm.core.reference import SinusoidReference
 from orthosis_sim.human import EffortWindow, HumanTorque
 from orthosis_sim.plant import Plant, PlantParams, RANGE_OF_MOTION
@@ -139,7 +139,7 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f'{path}: cannot read scenario file: {exc}') from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f'{path}: invalid YAML: {exc}') from None
+        raise ScenarioError(f'{path}: invalid YAML: {one_line(exc)}') from None
     return _Parser(path).scenario(data)
 
 

@@ -122,13 +122,13 @@ def test_recover_cli_reports_counts_and_range(tmp_path: Path, capsys) -> None:
     bag.close()
 
 
-def test_recover_cli_errors_are_one_line_and_non_zero(tmp_path: Path, capsys) -> None:
+def test_recover_cli_errors_are_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
     junk = tmp_path / 'junk.mcap'
     junk.write_bytes(b'\x89MCAP0\r\n' + b'\x01' * 40)
-    assert main([str(junk)]) == 1
+    assert main([str(junk)]) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and err.startswith(f'orthosis_bag_recover: error: {junk}')
-    assert main([str(tmp_path / 'absent')]) == 1
+    assert main([str(tmp_path / 'absent')]) == 2
     assert 'no such bag' in capsys.readouterr().err
     (tmp_path / 'taken').mkdir()
     with pytest.raises(BagError, match='exists already'):

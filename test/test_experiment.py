@@ -152,10 +152,10 @@ def test_node_death_names_node_keeps_bag_no_orphans(tmp_path, ros_env):
 def test_node_failing_at_start_is_named(tmp_path, ros_env):
     out = tmp_path / 'run'
     done = subprocess.run(
-        runner(out, ros_env, '--duration', '1', '--param', 'sim.command_timeout:=-1.0'),
+        runner(out, ros_env, '--duration', '1', '--param', 'sim.scenario:=no_such_scenario'),
         env=ros_env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert done.returncode == 1
-    assert 'node orthosis_sim' in done.stdout and 'command_timeout' in done.stdout
+    assert 'node orthosis_sim' in done.stdout and 'no_such_scenario' in done.stdout
     manifest = json.loads((out / 'manifest.json').read_text())
     assert all(group_gone(n['pid']) for n in manifest['nodes'].values())
 

@@ -28,7 +28,7 @@ from orthosis_ntsm.bag import cdr
 from orthosis_ntsm.bag.storage import Channel, MCAP_MAGIC, RawBag, scan_mcap, scan_sqlite
 from orthosis_ntsm.bag.storage import SQLITE_MAGIC
 from orthosis_ntsm.bag.writer import CLOSED_KEY, jazzy_typestore
-from orthosis_ntsm.errors import BagError
+from orthosis_ntsm.errors import BagError, one_line
 from orthosis_ntsm.core.topics import CLOCK, CONTRACT, DEFAULT_JOINT
 
 SUFFIXES = {'.mcap': 'mcap', '.db3': 'sqlite3'}
@@ -75,7 +75,7 @@ def _load_metadata(label: str, folder: Path) -> dict[str, Any] | None:
         if not isinstance(info, dict):
             raise TypeError('not a mapping')
     except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
-        raise BagError(f'{label}: unreadable metadata.yaml ({err})') from None
+        raise BagError(f'{label}: unreadable metadata.yaml ({one_line(err)})') from None
     return info
 
 

@@ -9,7 +9,7 @@ import json
 import sys
 from typing import Callable, Sequence
 
-from orthosis_ntsm.errors import OrthosisError
+from orthosis_ntsm.errors import one_line, OrthosisError
 
 
 def parse_assignment(text: str) -> tuple[str, float]:
@@ -46,11 +46,16 @@ def _finite(obj: object) -> object:
 
 
 def run_tool(main: Callable[[Sequence[str] | None], int],
-             argv: Sequence[str] | None = None) -> int:
-    """Run ``main`` and turn the package's errors into one line on stderr and exit 2."""
-    prog = (sys.argv[0] if argv is None else 'orthosis').rsplit('/', 1)[-1]
+             argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """
+    Run ``main``; turn a bad input into one line on stderr and exit 2.
+
+    A bad input is one of the package's errors, or a file the tool cannot read or write
+    (an unwritable ``--out``, a missing file).
+    """
+    prog = prog or (sys.argv[0] if argv is None else 'orthosis').rsplit('/', 1)[-1]
     try:
         return main(argv)
-    except OrthosisError as exc:
-        print(f'{prog}: error: {exc}', file=sys.stderr)
+    except (OrthosisError, OSError) as exc:
+        print(f'{prog}: error: {one_line(exc)}', file=sys.stderr)
         return 2

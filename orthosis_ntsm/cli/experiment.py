@@ -27,6 +27,7 @@ import sys
 from typing import Sequence
 
 from orthosis_ntsm.bag import manifest as runner_manifest
+from orthosis_ntsm.cli.common import run_tool
 from orthosis_ntsm.errors import OrthosisError
 from orthosis_ntsm.core.params import LAWS
 from orthosis_ntsm.ros.env import localhost_env
@@ -315,11 +316,10 @@ def run(args: argparse.Namespace) -> int:
     duration = float(scenario.duration if args.duration is None else args.duration)
     if not duration > 0.0:
         raise OrthosisError(f'--duration must be > 0, got {duration!r}')
-    if (args.out / 'bag').exists():
-        raise OrthosisError(f'{args.out / "bag"} exists already; choose a new --out')
     domain_id = fresh_domain_id() if args.domain_id is None else args.domain_id
     if not 0 <= domain_id <= 232:
         raise OrthosisError(f'--domain-id must lie in [0, 232], got {domain_id}')
+    check_out(args.out)
     log_dir = args.out / 'logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     os.environ.update(localhost_env(os.environ, domain_id))   # the runner's participant too
@@ -340,23 +340,37 @@ def run(args: argparse.Namespace) -> int:
     return code
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``orthosis_experiment``."""
+def check_out(out: Path) -> None:
+    """Refuse an ``--out`` that holds an earlier run or cannot be written, before starting."""
+    for name in ('bag', 'manifest.json', 'logs'):
+        if (out / name).exists():
+            raise OrthosisError(f'{out / name} exists already (an earlier run); '
+                                'choose a new --out')
+    out.mkdir(parents=True, exist_ok=True)
+    probe = out / '.orthosis_write_probe'
+    probe.write_text('')
+    probe.unlink()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.scenario is None and not args.compare:
         parser.error('--scenario is required (or give --compare)')
-    try:
-        if args.compare:
-            from orthosis_ntsm.cli.compare import run_comparison
-            run_comparison(args.out, args.duration, scenario=args.scenario or 'comparison',
-                           log=_log)
-            print((args.out / 'comparison.md').read_text(), end='')
-            return 0
-        return run(args)
-    except OrthosisError as exc:
-        print(f'orthosis_experiment: {exc}', file=sys.stderr)
-        return 2
+    if args.compare:
+        from orthosis_ntsm.cli.compare import run_comparison
+        run_comparison(args.out, args.duration, scenario=args.scenario or 'comparison',
+                       log=_log)
+        print((args.out / 'comparison.md').read_text(), end='')
+        return 0
+    from orthosis_ntsm.cli.param_check import check_params
+    check_params(args.param)
+    return run(args)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``orthosis_experiment`` (2: bad input, one line, nothing started)."""
+    return run_tool(_main, argv, 'orthosis_experiment')
 
 
 if __name__ == '__main__':

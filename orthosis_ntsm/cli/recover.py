@@ -20,7 +20,8 @@ from rosbags.rosbag2.metadata import parse_qos
 
 from orthosis_ntsm.bag.reader import _scan, BagInfo, bag_info, SUFFIXES
 from orthosis_ntsm.bag.writer import BagWriter, STORAGES
-from orthosis_ntsm.errors import BagError, OrthosisError
+from orthosis_ntsm.cli.common import run_tool
+from orthosis_ntsm.errors import BagError
 
 PROG = 'orthosis_bag_recover'
 
@@ -75,14 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit status."""
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        info = recover(args.bag, args.out, args.storage)
-    except OrthosisError as err:
-        print(f'{PROG}: error: {err}', file=sys.stderr)
-        return 1
+    info = recover(args.bag, args.out, args.storage)
     total = sum(info.counts.values())
     print(f'recovered {total} messages into {info.path} ({info.storage})')
     for topic, count in info.counts.items():
@@ -90,6 +86,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     span = (info.end_ns - info.start_ns) * 1e-9
     print(f'time range: {info.start_ns} .. {info.end_ns} ns ({span:.3f} s)')
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (2: bad input, one line)."""
+    return run_tool(_main, argv, PROG)
 
 
 if __name__ == '__main__':

@@ -10,6 +10,7 @@ pages in ``msg_docs/`` are checked against them, and the core validates with the
 from __future__ import annotations
 
 from dataclasses import dataclass
+import difflib
 import math
 from typing import Iterable, Mapping
 
@@ -152,8 +153,20 @@ def validated(specs: Iterable[ParamSpec], values: Mapping[str, Value] | None,
     table = {spec.name: spec for spec in specs}
     result = {name: spec.default for name, spec in table.items()}
     for name, value in (values or {}).items():
-        if name not in table:
-            raise ParameterError(
-                f'unknown parameter {name!r}; expected one of {", ".join(table)}')
-        result[name] = table[name].check(value)
+        result[name] = lookup(table.values(), name).check(value)
     return result
+
+
+def lookup(specs: Iterable[ParamSpec], name: str) -> ParamSpec:
+    """Return the spec called ``name``, or raise ParameterError naming the nearest name."""
+    table = {spec.name: spec for spec in specs}
+    if name in table:
+        return table[name]
+    raise ParameterError(f'unknown parameter {name!r}{nearest_hint(name, table)}')
+
+
+def nearest_hint(name: str, names: Iterable[str]) -> str:
+    """Return ``'; did you mean X?'`` for the valid name nearest ``name``, else all names."""
+    names = list(names)
+    close = difflib.get_close_matches(name, names, n=1, cutoff=0.5)
+    return f'; did you mean {close[0]!r}?' if close else f'; expected one of {", ".join(names)}'
