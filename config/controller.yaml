@@ -63,6 +63,10 @@
     max_reference_velocity: 2.0
     # a reference closer than this to 0 or 2pi/3 is refused [rad]; [0, 0.5] rad
     reference_margin: 0.0
+    # a reference stamped further than this from the node's clock is refused (keep it above the trajectory's lead) [s]; (0, 60] s
+    reference_stamp_window: 2.0
+    # enabling needs a valid reference younger than this; while enabled, older gives WARN naming why [s]; (0, 60] s
+    reference_timeout: 0.1
     # enable once, on the first valid joint state (read at start only); true or false
     autostart: false
     # rate of /diagnostics (steady clock, so it keeps going when sim time stops) [Hz]; [0.1, 100] Hz

@@ -349,7 +349,11 @@ class Observer(SpunNode):
         with self.cond:
             for status in msg.status:
                 if status.name.startswith(self.controller + ':'):
-                    self.diagnostics.append((now, values_of(status), status.message))
+                    values = values_of(status)
+                    level = status.level
+                    values['_level'] = str(level[0] if isinstance(level, bytes) else level)
+                    values['_message'] = status.message
+                    self.diagnostics.append((now, values, status.message))
                     self.diagnostic_stamps.append(
                         msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
             self.cond.notify_all()
@@ -418,10 +422,11 @@ class Observer(SpunNode):
         if mode == 'backwards':
             msg.header.stamp = rclpy.time.Time(nanoseconds=stamp_ns - 10**9).to_msg()
         self.state_pub.publish(msg)
-        ref = JointTrajectory(joint_names=['knee'])
-        ref.header.stamp = msg.header.stamp if mode != 'backwards' else \
-            rclpy.time.Time(nanoseconds=stamp_ns).to_msg()
-        ref.points = [JointTrajectoryPoint(positions=[0.75], velocities=[0.0],
+        ref = JointTrajectory(joint_names=['hip'] if mode == 'ref_hip' else ['knee'])
+        ref_stamp_ns = {'ref_step_zero': 0, 'ref_step_old': stamp_ns - 10**9}.get(mode, stamp_ns)
+        ref.header.stamp = rclpy.time.Time(nanoseconds=ref_stamp_ns).to_msg()
+        ref_position = 1.25 if mode.startswith('ref_step') else 0.75
+        ref.points = [JointTrajectoryPoint(positions=[ref_position], velocities=[0.0],
                                            accelerations=[0.0])]
         self.reference_pub.publish(ref)
         with self.cond:

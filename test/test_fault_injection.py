@@ -260,7 +260,11 @@ def case_bad_inputs(env: dict[str, str], workdir: Path, burst: int = 20) -> list
                   ('wrong joint', 'hip', 300, 'missing_joint', 'stale_state'),
                   ('position jump to 3 rad', 'jump', 3, 'out_of_range', 'out_of_range'),
                   ('position jump by 0.5 rad, in range', 'step', 3, 'position_jump',
-                   'position_jump'))
+                   'position_jump'),
+                  ('reference step by 0.5 rad, stamped 0', 'ref_step_zero', 3,
+                   'reference_too_fast', 'reference_too_fast'),
+                  ('reference step by 0.5 rad, stamped 1 s before the last', 'ref_step_old',
+                   3, 'reference_too_fast', 'reference_too_fast'))
         for label, mode, count, rejected, reason in faults:
             rows.append(inject(obs, graph, label, mode, count, rejected, reason))
         return rows
@@ -311,6 +315,39 @@ def inject(obs: Observer, graph: Graph, label: str, mode: str, count: int,
             'bounded': all(abs(u) <= CURRENT_LIMIT for u in commands),
             'zero_once_faulted': zero_once_faulted,
             'latched_with_fresh_data': still == 'FAULT', 're_enabled': response.success}
+
+
+def case_reference_for_another_joint(env: dict[str, str], workdir: Path) -> dict:
+    """References for another joint: autostart waits, ~/enable refuses, enabled says WARN."""
+    graph = Graph(env, workdir)
+    obs = graph.obs
+    try:
+        # A loaded observer delivers late; the stamp window is not what this case judges.
+        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
+                                        'state_timeout': 0.1, 'reference_stamp_window': 30.0})
+        obs.start_feeding('ref_hip')
+        obs.wait_for(lambda: obs.fed_as.get('ref_hip', 0) > 300, 'references for hip')
+        idle = obs.wait_diag(lambda v: int(v.get('rejected.reference_malformed', '0')) > 100,
+                             'malformed references counted', after=len(obs.diagnostics),
+                             procs=graph.live())
+        refused = obs.enable(True)
+        obs.feed_mode = 'knee'
+        obs.wait_commands(50, 'non-zero commands once the reference is valid', 30.0,
+                          graph.live(), nonzero=True)
+        mark = len(obs.diagnostics)
+        obs.feed_mode = 'ref_hip'
+        warned = obs.wait_diag(lambda v: v.get('state') == 'ENABLED'
+                               and 'no valid reference' in v['_message'],
+                               'WARN naming the missing reference', after=mark,
+                               procs=graph.live())
+        obs.feed_mode = 'knee'
+        return {'idle_state': idle['state'], 'idle_message': idle['_message'],
+                'enable_refused': not refused.success, 'refusal': refused.message,
+                'warn_state': warned['state'], 'warn_level': int(warned['_level']),
+                'warn_message': warned['_message'],
+                'malformed': int(warned['rejected.reference_malformed'])}
+    finally:
+        graph.close()
 
 
 def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
@@ -515,6 +552,16 @@ def test_bad_inputs_rejected_counted_and_safe(ros_env, tmp_path):
             assert row['rejected'] >= 1, row
         assert row['finite'] and row['bounded'] and row['zero_once_faulted'], row
         assert row['latched_with_fresh_data'] and row['re_enabled'], row
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_reference_for_another_joint_is_never_silent(ros_env, tmp_path):
+    r = case_reference_for_another_joint(ros_env, tmp_path)
+    assert r['idle_state'] == 'DISABLED' and 'no valid reference' in r['idle_message'], r
+    assert r['enable_refused'] and "'knee'" in r['refusal'], r
+    assert r['warn_state'] == 'ENABLED' and r['warn_level'] >= 1, r
+    assert 'reference ignored' in r['warn_message'] and r['malformed'] > 100, r
 
 
 @pytest.mark.ros

@@ -30,6 +30,7 @@ def feed(sup, theta, now, velocity=0.0, stamp=None, names=('knee',)):
 def enabled_supervisor(theta=1.0, now=0.0, **params):
     sup = SafetySupervisor(params, current_limit=LIMIT)
     feed(sup, theta, now)
+    assert sup.on_reference(theta, 0.0, 0.0, now, now) is None
     ok, message = sup.enable(True, now)
     assert ok, message
     assert sup.state is SafetyState.ENABLED
@@ -50,7 +51,8 @@ def test_every_safety_param_has_unit_range_and_description():
     names = {spec.name for spec in SAFETY_PARAMS}
     assert names == {'state_timeout', 'position_margin', 'soft_limit_margin', 'k_position',
                      'k_velocity', 'max_velocity', 'max_reference_velocity',
-                     'reference_margin', 'max_position_step', 'autostart'}
+                     'reference_margin', 'max_position_step', 'autostart',
+                     'reference_stamp_window', 'reference_timeout'}
     for spec in SAFETY_PARAMS:
         assert spec.description
         assert spec.check(spec.default) == spec.default
@@ -169,6 +171,7 @@ def test_if_data_returns_after_stale_fault_then_output_stays_zero_until_enabled(
         feed(sup, 1.0, now)
         assert sup.gate(2.0, now) == (0.0, SafetyState.FAULT)
     assert events(sup) == []          # logged once, not once per tick
+    sup.on_reference(1.0, 0.0, 0.0, now, now)
     assert sup.enable(True, now)[0]
     assert sup.gate(2.0, now) == (2.0, SafetyState.ENABLED)
     assert sup.counts()['faults']['stale_state'] == 1
@@ -235,6 +238,7 @@ def test_if_command_or_guard_input_is_not_finite_then_fault():
 def test_if_velocity_is_missing_then_gate_faults_unless_an_estimate_is_passed():
     sup = SafetySupervisor(current_limit=LIMIT)
     sample = feed(sup, 1.0, 0.0, velocity=None)
+    sup.on_reference(1.0, 0.0, 0.0, 0.0, 0.0)
     assert sup.enable(True, 0.0)[0]
     assert sup.gate(1.0, 0.001, sample.with_velocity(0.0)) == (1.0, SafetyState.ENABLED)
     assert sup.gate(1.0, 0.002) == (0.0, SafetyState.FAULT)
@@ -273,6 +277,12 @@ def test_if_no_fresh_valid_data_then_enable_is_refused():
     assert not ok and 'rejected' in message
     assert sup.state is SafetyState.DISABLED
     feed(sup, 1.0, 0.501)
+    ok, message = sup.enable(True, 0.501)
+    assert not ok and 'no valid reference received yet' in message
+    sup.on_reference(1.0, 0.0, 0.0, 0.2, 0.3)
+    ok, message = sup.enable(True, 0.501)
+    assert not ok and 'no valid reference for 0.2010 s (reference_timeout 0.1 s)' in message
+    sup.on_reference(1.0, 0.0, 0.0, 0.501, 0.501)
     assert sup.enable(True, 0.501) == (True, 'enabled (was DISABLED)')
 
 
@@ -282,13 +292,18 @@ def test_if_enable_false_then_disabled_and_zero():
     assert sup.gate(1.0, 0.0) == (0.0, SafetyState.DISABLED)
 
 
-def test_if_autostart_then_enabled_on_first_valid_state_only_once():
+def test_if_autostart_then_enabled_on_first_valid_state_and_reference_only_once():
     sup = SafetySupervisor({'autostart': True})
     assert sup.gate(1.0, 0.0) == (0.0, SafetyState.DISABLED)   # no data yet: no fault
     feed(sup, float('nan'), 0.001)
     assert sup.state is SafetyState.DISABLED
     feed(sup, 1.0, 0.002)
-    assert sup.gate(1.0, 0.002) == (1.0, SafetyState.ENABLED)
+    assert sup.gate(1.0, 0.002) == (0.0, SafetyState.DISABLED)  # no reference yet
+    sup.on_malformed_reference("reference has no joint 'knee'")
+    feed(sup, 1.0, 0.003)
+    assert sup.gate(1.0, 0.003) == (0.0, SafetyState.DISABLED)
+    assert sup.on_reference(1.0, 0.0, 0.0, 0.003, 0.003) is None
+    assert sup.gate(1.0, 0.003) == (1.0, SafetyState.ENABLED)
     sup.gate(1.0, 1.0)                                          # stale -> FAULT
     feed(sup, 1.0, 1.001)
     assert sup.gate(1.0, 1.001) == (0.0, SafetyState.FAULT)     # never re-enables itself
@@ -382,6 +397,7 @@ def test_if_velocity_exceeds_limit_outward_then_current_brakes():
     assert bounds(1.0, theta_dot=3.0)[1] == pytest.approx(5.0)    # 5 * (4 - 3), below limit
     sup = SafetySupervisor(current_limit=LIMIT)
     feed(sup, 1.0, 0.0, velocity=6.0)
+    sup.on_reference(1.0, 0.0, 0.0, 0.0, 0.0)
     sup.enable(True, 0.0)
     assert sup.gate(LIMIT, 0.0)[0] == -LIMIT                      # 5 * (4 - 6) = -10 -> -8
 
@@ -424,14 +440,14 @@ def test_papers_reference_is_accepted_at_1khz():
 
 def test_if_reference_is_refused_while_enabled_then_fault_and_enable_needs_a_good_one():
     sup = enabled_supervisor(now=0.0)
-    assert sup.on_reference(1.0, 0.0, 0.0, 0.0, 0.0) is None
+    assert sup.on_reference(1.0, 0.0, 0.0, 0.0005, 0.0005) is None
     assert sup.on_reference(5.0, 0.0, 0.0, 0.001, 0.001).reason == (
         Reason.REFERENCE_OUT_OF_RANGE)
     feed(sup, 1.0, 0.001)
     assert sup.gate(1.0, 0.001) == (0.0, SafetyState.FAULT)
     ok, message = sup.enable(True, 0.001)
     assert not ok and 'reference' in message
-    assert sup.on_reference(1.0, 0.0, 0.0, 1.0, 0.002) is None
+    assert sup.on_reference(1.0, 0.0, 0.0, 0.002, 0.002) is None
     feed(sup, 1.0, 0.002)
     assert sup.enable(True, 0.002)[0]
 
@@ -474,6 +490,7 @@ def test_if_no_ticks_then_summary_is_nan():
 def test_diagnostic_levels_follow_state():
     sup = SafetySupervisor()
     feed(sup, 1.0, 0.0)
+    sup.on_reference(1.0, 0.0, 0.0, 0.0, 0.0)
     assert sup.diagnostics(0.0).level == WARN
     sup.enable(True, 0.0)
     sup.gate(0.0, 0.0)
@@ -524,6 +541,7 @@ def test_if_reference_steps_once_then_one_refusal_and_the_new_stream_is_accepted
 
 def test_if_position_jumps_within_the_range_then_expect_rejection_and_fault():
     sup = SafetySupervisor({'autostart': True})
+    assert sup.on_reference(1.0, 0.0, 0.0, 1.000, 1.000) is None
     assert isinstance(sup.on_joint_state(['knee'], [1.0], [0.0], [], 1.000, 1.000), JointSample)
     moved = sup.on_joint_state(['knee'], [1.003], [0.0], [], 1.001, 1.001)
     assert isinstance(moved, JointSample)       # 3 mrad in 1 ms: a knee moving
@@ -534,3 +552,78 @@ def test_if_position_jumps_within_the_range_then_expect_rejection_and_fault():
     sup.on_joint_state(['knee'], [1.5], [0.0], [], 1.003, 1.003)
     assert sup.on_joint_state(['knee'], [1.5], [0.0], [], 1.004, 1.004).position == 1.5
     assert sup.state is SafetyState.FAULT
+
+
+# --- reference stamps: every setpoint judged, whatever its stamp ---------------------------
+
+def publisher_then(sup, t_end=1.0, theta=1.0):
+    """Feed a steady 1 kHz reference and joint state up to ``t_end``; return the time."""
+    t = 0.501
+    while t < t_end:
+        feed(sup, theta, t)
+        assert sup.on_reference(theta, 0.0, 0.0, t, t) is None
+        t = round(t + PERIOD, 6)
+    return t
+
+
+@pytest.mark.parametrize('stamp_of', [lambda now: 0.0,              # publisher stopped, 0
+                                      lambda now: now - 1.0,        # 1 s older than the last
+                                      lambda now: now - 0.002,      # older, near the clock
+                                      lambda now: now + 0.3])       # ahead, inside window
+def test_a_reference_step_latches_fault_whatever_its_stamp(stamp_of):
+    sup = enabled_supervisor(theta=1.0, now=0.5)
+    now = publisher_then(sup)
+    refusal = sup.on_reference(1.5, 0.0, 0.0, stamp_of(now), now)   # 0.5 rad step
+    assert refusal is not None
+    assert sup.state is SafetyState.FAULT
+    assert sup.counts()['faults']['reference_too_fast'] == 1
+    feed(sup, 1.0, now)
+    assert sup.gate(3.0, now) == (0.0, SafetyState.FAULT)
+
+
+@pytest.mark.parametrize('offset,reason', [(-2.5, 'reference_stamp_far'),
+                                           (+2.1, 'reference_stamp_far'),
+                                           (-0.002, 'reference_stamp_stale'),
+                                           (-0.001, 'reference_stamp_stale')])
+def test_a_reference_stamped_off_the_clock_or_not_advancing_is_refused_and_counted(
+        offset, reason):
+    sup = enabled_supervisor(theta=1.0, now=0.5)
+    now = publisher_then(sup)
+    last = round(now - PERIOD, 6)
+    refusal = sup.on_reference(1.0, 0.0, 0.0, last + offset + PERIOD * (offset == -0.001),
+                               now)
+    assert refusal.reason == reason
+    assert sup.counts()['rejected'][reason] == 1
+    assert sup.state is SafetyState.ENABLED       # same value: refused, not a step
+    assert sup.diagnostics(now).values[6][0] == 'last_rejection'
+
+
+def test_a_far_future_stamp_is_refused_and_with_another_value_faults():
+    sup = enabled_supervisor(theta=1.0, now=0.5)
+    now = publisher_then(sup)
+    assert sup.on_reference(1.0, 0.0, 0.0, now + 5.0, now).reason == 'reference_stamp_far'
+    assert sup.on_reference(1.0, 0.0, 0.0, now + 0.001, now + 0.001) is None
+    assert sup.state is SafetyState.ENABLED
+    assert sup.on_reference(1.2, 0.0, 0.0, now + 5.0, now + 0.002) is not None
+    assert sup.state is SafetyState.FAULT
+
+
+def test_a_restarted_clock_accepts_the_restarted_stamps():
+    sup = enabled_supervisor(theta=1.0, now=0.5)
+    publisher_then(sup)
+    assert sup.on_reference(1.0, 0.0, 0.0, 0.001, 0.001) is None   # sim time from 0 again
+
+
+# --- no valid reference ----------------------------------------------------------------
+
+def test_enabled_without_a_valid_reference_for_the_timeout_is_warn_naming_why():
+    sup = enabled_supervisor(theta=1.0, now=0.5)
+    now = publisher_then(sup)
+    sup.on_malformed_reference("reference has no joint 'left_knee' (joint_names ['knee'])")
+    assert sup.diagnostics(now).level == OK                         # younger than 0.1 s
+    later = now + 0.15
+    feed(sup, 1.0, later)
+    diag = sup.diagnostics(later)
+    assert diag.level == WARN and sup.state is SafetyState.ENABLED
+    assert 'no valid reference for 0.15' in diag.message and "'left_knee'" in diag.message
+    assert sup.counts()['rejected']['reference_malformed'] == 1

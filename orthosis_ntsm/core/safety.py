@@ -26,6 +26,7 @@ from orthosis_ntsm.core.safety_checks import (check_position_step, check_referen
                                               Reason, Rejection, soft_current_bounds,
                                               validate_joint_state)
 from orthosis_ntsm.core.safety_params import check_safety_params, SAFETY_PARAMS
+from orthosis_ntsm.core.safety_reference import ReferenceGuard
 from orthosis_ntsm.core.safety_stats import TickStats
 
 __all__ = ['check_safety_params', 'Diagnostics', 'JointSample', 'Reason', 'Rejection',
@@ -79,7 +80,8 @@ class SafetySupervisor:
 
     - :meth:`on_joint_state` for every joint_states message (validates, counts rejections;
       a rejection other than ``missing_joint`` while ENABLED faults);
-    - :meth:`on_reference` for every reference setpoint (a refusal while ENABLED faults);
+    - :meth:`on_reference` for every reference setpoint (a step or bad value while ENABLED
+      faults), :meth:`on_malformed_reference` for a reference without one;
     - :meth:`set_estop` when the e-stop input changes; :meth:`enable` for ``~/enable``;
     - :meth:`gate` once per control tick, publishing what it returns (0.0 unless ENABLED);
     - :meth:`pop_event` after each call, logging each event once;
@@ -93,7 +95,7 @@ class SafetySupervisor:
     def __init__(self, params: Mapping[str, Value] | None = None, *, joint: str = 'knee',
                  rom: tuple[float, float] = RANGE_OF_MOTION, current_limit: float = 8.0,
                  period: float = 1e-3, stats_window: int = 2000) -> None:
-        """Start DISABLED (ENABLED on the first valid joint state if ``autostart``)."""
+        """Start DISABLED (``autostart``: ENABLED once a valid state and reference are in)."""
         merged = validated(SAFETY_PARAMS, params)
         check_safety_params(merged, rom)
         if not (math.isfinite(current_limit) and current_limit > 0.0):
@@ -112,10 +114,10 @@ class SafetySupervisor:
         self._last_valid_now: float | None = None
         self._last_stamp: float | None = None
         self._state_rejection: Rejection | None = None
-        self._reference_rejection: Rejection | None = None
-        self._reference_previous: tuple[float, float] | None = None
+        self._reference = ReferenceGuard()
+        self._period = float(period)
         self._rejections = dict.fromkeys(
-            Reason.STATE + Reason.STATE_SEQUENCE + Reason.REFERENCE, 0)
+            Reason.STATE + Reason.STATE_SEQUENCE + Reason.REFERENCE + Reason.REFERENCE_UNUSED, 0)
         self._faults = dict.fromkeys(
             (r for r in Reason.ALL + (STATE_STALLED,) if r != Reason.MISSING_JOINT), 0)
         self._last_fault: Rejection | None = None
@@ -135,6 +137,8 @@ class SafetySupervisor:
         self._max_position_step = merged['max_position_step']
         self._reference_margin = merged['reference_margin']
         self._max_reference_velocity = merged['max_reference_velocity']
+        self._reference_window = merged['reference_stamp_window']
+        self._reference_timeout = merged['reference_timeout']
 
     @property
     def state(self) -> SafetyState:
@@ -178,11 +182,7 @@ class SafetySupervisor:
             self._last_valid_now = now
             self._last_stamp = result.stamp
             self._state_rejection = None
-            if self._autostart:
-                self._autostart = False
-                if self._state is _DISABLED:
-                    self._state = _ENABLED
-                    self._event(OK, 'autostart: enabled on the first valid joint state')
+            self._try_autostart(now)
             return result
         reason = result.reason
         self._rejections[reason] += 1
@@ -197,23 +197,26 @@ class SafetySupervisor:
     def on_reference(self, theta_d: float, theta_d_dot: float, theta_d_ddot: float,
                      stamp: float, now: float) -> Rejection | None:
         """
-        Check one reference setpoint; return None if accepted, else the refusal.
+        Check one reference setpoint received at ``now``; return None if accepted.
 
-        A refused setpoint must not be used: while ENABLED it faults (0 A, latched).
+        A refused setpoint must not be used. A step or a bad value faults while ENABLED
+        (0 A, latched); a stamp that does not advance or lies far from ``now`` is refused
+        and counted only (see :mod:`orthosis_ntsm.core.safety_reference`).
         """
-        result = check_reference(theta_d, theta_d_dot, theta_d_ddot, stamp,
-                                 self._reference_previous, self.rom, self._reference_margin,
-                                 self._max_reference_velocity)
+        result = self._reference.judge(
+            theta_d, theta_d_dot, theta_d_ddot, stamp, now, self.rom, self._reference_margin,
+            self._max_reference_velocity, self._reference_window, self._period)
         if result is None:
-            self._reference_previous = (stamp, theta_d)
-            self._reference_rejection = None
+            self._try_autostart(now)
             return None
         self._rejections[result.reason] += 1
-        self._reference_rejection = result
-        if result.reason == Reason.REFERENCE_TOO_FAST:
-            self._reference_previous = (stamp, theta_d)  # one jump is one refusal
-        self._fault(result.reason, 'reference refused: ' + result.message)
+        if result.reason not in Reason.REFERENCE_UNUSED:
+            self._fault(result.reason, 'reference refused: ' + result.message)
         return result
+
+    def on_malformed_reference(self, message: str) -> None:
+        """Count a reference without a usable setpoint (no point, or not for our joint)."""
+        self._rejections[self._reference.malformed(message).reason] += 1
 
     def set_estop(self, pressed: bool, now: float) -> None:
         """Report the e-stop input: pressed gives ESTOP, latched until enable() after release."""
@@ -233,9 +236,10 @@ class SafetySupervisor:
         Handle ``~/enable`` (std_srvs/SetBool): return ``(success, message)``.
 
         ``enable(True)`` succeeds only with the e-stop released, a valid joint state younger
-        than ``state_timeout``, and neither the last joint state nor the last reference
-        refused; it leaves DISABLED, FAULT and ESTOP alike. ``enable(False)`` gives DISABLED
-        (ESTOP while the e-stop is pressed).
+        than ``state_timeout``, a valid reference younger than ``reference_timeout``, and
+        neither the last joint state nor the last reference refused for its value; it
+        leaves DISABLED, FAULT and ESTOP alike. ``enable(False)`` gives DISABLED (ESTOP
+        while the e-stop is pressed).
         """
         self._autostart = False
         previous = self._state
@@ -330,15 +334,22 @@ class SafetySupervisor:
             message = 'enabled'
             if late:
                 level, message = WARN, f'enabled; {late} late ticks'
+            stale = self._reference_problem(now)
+            if stale is not None:
+                level, message = WARN, f'{message}; {stale}'
         elif state is _DISABLED:
             message = 'disabled: output 0 A until enabled'
+            why = self._not_ready(now)
+            if why is not None:
+                message += f' (not ready: {why})'
         elif state is _FAULT:
             message = f'FAULT ({fault.reason}): {fault.message}; 0 A until re-enabled'
         else:
             message = ('e-stop pressed: output 0 A' if self._estop
                        else 'e-stop released: output 0 A until enabled')
         age = math.nan if self._last_valid_now is None else now - self._last_valid_now
-        rejection = self._state_rejection or self._reference_rejection
+        reference_age = self._reference.age(now)
+        rejection = self._state_rejection or self._reference.rejection
         stats = self.stats.summary()
         values = [('state', state.value), ('estop_pressed', str(self._estop)),
                   ('ready_to_enable', str(self._not_ready(now) is None)),
@@ -353,7 +364,9 @@ class SafetySupervisor:
                   ('period_mean_ms', f"{stats['period_mean'] * 1e3:.4f}"),
                   ('late_ticks', str(self.stats.late_ticks)),
                   ('late_run_max', str(self.stats.late_run_max)),
-                  ('limited_ticks', str(self.limited_ticks))]
+                  ('limited_ticks', str(self.limited_ticks)),
+                  ('reference_age_s',
+                   f'{math.nan if reference_age is None else reference_age:.6f}')]
         values += [(f'faults.{reason}', str(n)) for reason, n in self._faults.items()]
         values += [(f'rejected.{reason}', str(n)) for reason, n in self._rejections.items()]
         return Diagnostics(level, message, values)
@@ -392,6 +405,25 @@ class SafetySupervisor:
         if not 0.0 <= age <= self._timeout:
             return (f'no fresh joint state: the last valid one is {age:.4f} s old '
                     f'(state_timeout {self._timeout:g} s)')
-        if self._reference_rejection is not None:
-            return f'the last reference was refused: {self._reference_rejection.message}'
+        return self._reference_problem(now)
+
+    def _reference_problem(self, now: float) -> str | None:
+        """Return why the reference in force is not valid and fresh, or None."""
+        age = self._reference.age(now)
+        rejection = self._reference.rejection
+        why = f': {rejection.message}' if rejection is not None else ''
+        if age is None:
+            return 'no valid reference received yet' + why
+        if rejection is not None and rejection.reason not in Reason.REFERENCE_UNUSED:
+            return 'the last reference was refused' + why
+        if age > self._reference_timeout:
+            return (f'no valid reference for {age:.4f} s (reference_timeout '
+                    f'{self._reference_timeout:g} s){why}')
         return None
+
+    def _try_autostart(self, now: float) -> None:
+        """Enable once, when ``autostart`` is set and the inputs are ready."""
+        if self._autostart and self._state is _DISABLED and self._not_ready(now) is None:
+            self._autostart = False
+            self._state = _ENABLED
+            self._event(OK, 'autostart: enabled on the first valid joint state and reference')

@@ -32,6 +32,9 @@ class Reason:
     REFERENCE_NON_FINITE = 'reference_non_finite'
     REFERENCE_OUT_OF_RANGE = 'reference_out_of_range'
     REFERENCE_TOO_FAST = 'reference_too_fast'
+    REFERENCE_STAMP_STALE = 'reference_stamp_stale'
+    REFERENCE_STAMP_FAR = 'reference_stamp_far'
+    REFERENCE_MALFORMED = 'reference_malformed'
     ESTOP = 'estop'
 
     STATE = (NON_FINITE, MISSING_JOINT, LENGTH_MISMATCH, STAMP_BACKWARDS, OUT_OF_RANGE)
@@ -40,6 +43,8 @@ class Reason:
     """Reasons :func:`check_position_step` returns (a sample against the previous one)."""
     REFERENCE = (REFERENCE_NON_FINITE, REFERENCE_OUT_OF_RANGE, REFERENCE_TOO_FAST)
     """Reasons :func:`check_reference` returns."""
+    REFERENCE_UNUSED = (REFERENCE_STAMP_STALE, REFERENCE_STAMP_FAR, REFERENCE_MALFORMED)
+    """References refused and counted without a fault (safety_reference)."""
     ALL = STATE + STATE_SEQUENCE + REFERENCE + (
         STALE_STATE, CLOCK_BACKWARDS, NO_VELOCITY, NON_FINITE_COMMAND, ESTOP)
     """Every reason code, in a fixed order."""

@@ -378,20 +378,31 @@ class ControllerNode(Node):
         setpoint = self._setpoint(msg, joint)
         if setpoint is None:
             self.counters['reference_malformed'] += 1
+            why = (f'reference ignored: needs one point with a position for {joint!r} '
+                   f'(joint_names {list(msg.joint_names)})')
+            self._supervisor.on_malformed_reference(why)
             if self.counters['reference_malformed'] == 1:
-                self.get_logger().warning(
-                    f'reference ignored: needs one point with a position for {joint!r} '
-                    f'(joint_names {list(msg.joint_names)}); further ones are only counted')
+                self.get_logger().warning(why + '; further ones are only counted')
             return
         refusal = self._supervisor.on_reference(
             setpoint.theta_d, setpoint.theta_d_dot, setpoint.theta_d_ddot,
             setpoint.stamp_ns / 1e9, self._now())
         if refusal is None:
             self._references.add(setpoint.stamp_ns, setpoint)
+        elif refusal.reason in Reason.REFERENCE_UNUSED:
+            self._log_stamp_refusal(refusal)
+            return  # not used, and no tick waits on it
         if self._reference_seen_ns is None or setpoint.stamp_ns > self._reference_seen_ns:
             self._reference_seen_ns = setpoint.stamp_ns
         self._log_events()
         self._try_complete()
+
+    def _log_stamp_refusal(self, refusal) -> None:
+        """Log the first reference refused for its stamp; the rest are counted."""
+        count = self._supervisor.counts()['rejected'][refusal.reason]
+        if count == 1:
+            self.get_logger().warning(f'reference refused ({refusal.reason}): '
+                                      f'{refusal.message}; further ones are only counted')
 
     @staticmethod
     def _setpoint(msg: JointTrajectory, joint: str) -> Setpoint | None:
