@@ -28,6 +28,7 @@ from orthosis_ntsm.core.safety_checks import (check_position_step, check_referen
 from orthosis_ntsm.core.safety_params import check_safety_params, SAFETY_PARAMS
 from orthosis_ntsm.core.safety_reference import ReferenceGuard
 from orthosis_ntsm.core.safety_stats import TickStats
+from orthosis_ntsm.core.topics import DEFAULT_JOINT
 
 __all__ = ['check_safety_params', 'Diagnostics', 'JointSample', 'Reason', 'Rejection',
            'SAFETY_PARAMS', 'SafetyEvent', 'SafetyState', 'SafetySupervisor', 'TickStats',
@@ -92,7 +93,7 @@ class SafetySupervisor:
     the clock, so pass a steady clock as ``now`` to make the watchdog fire.
     """
 
-    def __init__(self, params: Mapping[str, Value] | None = None, *, joint: str = 'knee',
+    def __init__(self, params: Mapping[str, Value] | None = None, *, joint: str = DEFAULT_JOINT,
                  rom: tuple[float, float] = RANGE_OF_MOTION, current_limit: float = 8.0,
                  period: float = 1e-3, stats_window: int = 2000) -> None:
         """Start DISABLED (``autostart``: ENABLED once a valid state and reference are in)."""

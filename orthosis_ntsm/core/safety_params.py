@@ -45,7 +45,7 @@ SAFETY_PARAMS: tuple[ParamSpec, ...] = (
               'enabling needs a valid reference younger than this; while enabled, older '
               'gives WARN naming why', low=0.0, high=60.0, low_open=True),
     ParamSpec('autostart', False, '',
-              'enable once, on the first valid joint state (read at start only)'),
+              'enable once, when a valid joint state and reference are in', read_only=True),
 )
 """Safety parameters; the controller node declares them next to CONTROLLER_PARAMS."""
 
