@@ -222,11 +222,17 @@ def test_gain_change_takes_effect_at_the_next_tick(make_harness):
     assert harness.step(t, position=0.7, theta_d=0.75) == 20.0 * (0.75 - 0.7)
 
 
-def test_law_switch_at_run_time(make_harness):
+def test_law_switch_is_refused_while_enabled_and_taken_while_disabled(make_harness):
     harness = make_harness(law='p', autostart=True)
     harness.step(T0)
+    refused = harness.controller.set_parameters([Parameter('law', value='ntsm')])[0]
+    assert not refused.successful and 'not enabled' in refused.reason
+    assert harness.controller.get_parameter('law').value == 'p'
+    assert harness.enable(False).success
     assert harness.controller.set_parameters([Parameter('law', value='ntsm')])[0].successful
-    u = harness.step(T0 + PERIOD, position=0.7, theta_d=0.75)
+    assert harness.step(T0 + PERIOD, position=0.7, theta_d=0.75) == 0.0   # disabled
+    assert harness.enable(True).success
+    u = harness.step(T0 + 2 * PERIOD, position=0.7, theta_d=0.75)
     expected = NtsmLaw(current_limit=8.0).update(0.7, 0.0, 0.75, 0.0, 0.0, 1e-3)
     assert u == expected.u
     assert field(harness.states[-1], 's') == expected.s

@@ -627,3 +627,22 @@ def test_enabled_without_a_valid_reference_for_the_timeout_is_warn_naming_why():
     assert diag.level == WARN and sup.state is SafetyState.ENABLED
     assert 'no valid reference for 0.15' in diag.message and "'left_knee'" in diag.message
     assert sup.counts()['rejected']['reference_malformed'] == 1
+
+
+# --- live parameter changes --------------------------------------------------------------
+
+def test_a_law_or_joint_change_is_refused_while_enabled_only():
+    from orthosis_ntsm.core.safety_params import check_live_change
+    old = {'law': 'p', 'joint_name': 'knee', 'kp': 10.0}
+    for change in ({'law': 'pd'}, {'joint_name': 'left_knee'}):
+        with pytest.raises(ParameterError, match=f"'{next(iter(change))}' can change only"):
+            check_live_change(old, {**old, **change}, enabled=True)
+        check_live_change(old, {**old, **change}, enabled=False)
+    check_live_change(old, {**old, 'kp': 20.0}, enabled=True)    # gains change live
+
+
+def test_a_reference_before_the_clock_started_counts_from_its_start():
+    sup = SafetySupervisor({'autostart': True})
+    assert sup.on_reference(1.0, 0.0, 0.0, 1.0, 0.0) is None     # sim time not started
+    feed(sup, 1.0, 1.0)
+    assert sup.state is SafetyState.ENABLED

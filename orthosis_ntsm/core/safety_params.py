@@ -51,6 +51,28 @@ SAFETY_PARAMS: tuple[ParamSpec, ...] = (
 
 _SPECS = {spec.name: spec for spec in SAFETY_PARAMS}
 
+LOCKED_WHILE_ENABLED = ('law', 'joint_name')
+"""
+Controller parameters that change only while the output is not enabled.
+
+A law change is refused while enabled rather than made bumpless: the laws keep different
+states (the NTSM surface, the PID integrator), so there is no one rule that starts the new
+law from the command in force; measured on the dummy scenario, p -> pd jumped 8.67 A and
+pi -> ntsm 6.6 A in one tick. Disable, change the law, enable: the new law starts from its
+reset state with the output at 0 A.
+"""
+
+
+def check_live_change(previous: Mapping[str, Value], values: Mapping[str, Value],
+                      enabled: bool) -> None:
+    """Raise ParameterError when ``values`` changes a LOCKED_WHILE_ENABLED name while enabled."""
+    if not enabled:
+        return
+    for name in LOCKED_WHILE_ENABLED:
+        if name in values and values[name] != previous.get(name, values[name]):
+            raise ParameterError(f'parameter {name!r} can change only while the output is '
+                                 'not enabled; call ~/enable with false first')
+
 
 def check_safety_params(values: Mapping[str, Value],
                         rom: tuple[float, float] = RANGE_OF_MOTION) -> None:

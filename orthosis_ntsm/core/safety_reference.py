@@ -108,5 +108,14 @@ class ReferenceGuard:
         return self.rejection
 
     def age(self, now: float) -> float | None:
-        """Return the time [s] since the last accepted setpoint arrived, or None."""
-        return None if self.accepted is None else now - self.accepted.now
+        """
+        Return the time [s] since the last accepted setpoint arrived, or None.
+
+        A setpoint that arrived before the clock started (sim time 0) counts from the
+        first clock reading after it.
+        """
+        if self.accepted is None:
+            return None
+        if self.accepted.now <= 0.0 < now:
+            self.accepted = self.accepted._replace(now=now)
+        return now - self.accepted.now

@@ -61,6 +61,7 @@ from orthosis_ntsm.core.params import NTSM_PARAMS
 from orthosis_ntsm.core.params import PID_PARAMS
 from orthosis_ntsm.core.params import Value
 from orthosis_ntsm.core.safety import check_safety_params
+from orthosis_ntsm.core.safety_params import check_live_change
 from orthosis_ntsm.core.safety import JointSample
 from orthosis_ntsm.core.safety import Reason
 from orthosis_ntsm.core.safety import SAFETY_PARAMS
@@ -252,10 +253,8 @@ class ControllerNode(Node):
             raise ParameterError("parameter 'joint_name' must not be empty")
         if startup:
             return
-        if values['joint_name'] != self._values['joint_name'] \
-                and self._supervisor.state is SafetyState.ENABLED:
-            raise ParameterError("parameter 'joint_name' can change only while the output "
-                                 'is not enabled; call ~/enable with false first')
+        check_live_change(self._values, values,
+                          self._supervisor.state is SafetyState.ENABLED)
 
     def _apply_changes(self) -> None:
         """Take the parameter changes since the last tick into account."""
