@@ -12,9 +12,11 @@ controller, or from a real driver, is scored the same way. s = e + alpha_s |e_do
 sgn(e_dot) (eq. (15)) is computed from e and e_dot when the NTSM gains are known, from the
 run manifest or the command line.
 
-Unstamped messages (``current_command``, ``human_torque``: std_msgs/Float64) are put on the
-stamp axis through the joint states' (log time, stamp) pairs, so a bag recorded on wall
-time or on sim time gives the same axis. Disturbance windows come from ``human_torque``
+The commands sent are taken from ``controller_state`` (each sample carries its tick's time
+and the command sent) when it is recorded. Unstamped messages (``current_command`` without
+``controller_state``, ``human_torque``: std_msgs/Float64) are put on the stamp axis through
+the joint states' (log time, stamp) pairs, so a bag recorded on wall time or on sim time
+gives the same axis; the notes say so. Disturbance windows come from ``human_torque``
 where it is recorded (its non-zero stretches; assistive when tau_h theta_dot > 0 on the
 whole, resistive otherwise), else from the manifest's scenario.
 """
@@ -257,6 +259,21 @@ def _map_log_time(log_ns: np.ndarray, js_log: np.ndarray, js_t: np.ndarray) -> n
     return mapped
 
 
+def _tick_times(state: TopicSeries | None) -> np.ndarray | None:
+    """
+    Return the tick times [s] of controller_state, or None without them.
+
+    Each sample carries its tick's time and the command sent at it, so the commands are
+    placed by stamp, not by when the recorder happened to receive them.
+    """
+    if state is None or state.fields['data'].ndim != 2 or not len(state.log_time):
+        return None
+    if not {'tick_time', 'u', 'u_raw'} <= set(state.labels):
+        return None
+    tick = state.fields['data'][:, state.labels.index('tick_time')].astype(np.float64)
+    return tick if np.all(np.isfinite(tick)) else None
+
+
 def _within(t: np.ndarray, values: np.ndarray, end: float, period: float) -> tuple:
     keep = np.isfinite(t) & (t >= -period) & (t <= end + period) & np.isfinite(values)
     return t[keep], values[keep]
@@ -443,18 +460,21 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
         run.notes.append('no run manifest next to the bag')
     period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     js_log = aligned['js_log']
-    if CURRENT_COMMAND in series:
+    tick_t = _tick_times(series.get(CONTROLLER_STATE))
+    if tick_t is not None:
+        data = series[CONTROLLER_STATE].fields['data']
+        labels = series[CONTROLLER_STATE].labels
+        st = tick_t - t0
+        run.current_t, run.current = _within(st, data[:, labels.index('u')], t[-1], period)
+        run.u_raw_t, run.u_raw = _within(st, data[:, labels.index('u_raw')], t[-1], period)
+    elif CURRENT_COMMAND in series:
         cur = series[CURRENT_COMMAND]
         ct = _map_log_time(cur.log_time, js_log, t_abs) - t0
         run.current_t, run.current = _within(ct, cur.fields['data'], t[-1], period)
+        run.notes.append('current_command is unstamped and controller_state is missing: '
+                         'commands placed by log time')
     else:
         run.notes.append('no current_command in the bag: current scores left out')
-    if CONTROLLER_STATE in series:
-        state = series[CONTROLLER_STATE]
-        if 'u_raw' in state.labels and state.fields['data'].ndim == 2:
-            column = state.labels.index('u_raw')
-            st = _map_log_time(state.log_time, js_log, t_abs) - t0
-            run.u_raw_t, run.u_raw = _within(st, state.fields['data'][:, column], t[-1], period)
     if HUMAN_TORQUE in series:
         human = series[HUMAN_TORQUE]
         ht = _map_log_time(human.log_time, js_log, t_abs) - t0

@@ -14,9 +14,11 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
 - QoS: the subscription is compatible with every publisher found (best effort if any
   publisher is best effort, transient local only if all are; keep last ``depth``); the
   publishers' offered QoS profiles are stored in the bag's metadata.
-- Log time is the receive time on the node's clock: wall time, or sim time with
-  ``use_sim_time`` (then messages before the first /clock have log time 0). Header
-  stamps stay inside the messages; the scorer aligns by them.
+- Log time is each message's own receive time (rmw's ``received_timestamp``), on the
+  node's clock: wall time, or with ``use_sim_time`` the sim time of the newest /clock
+  received before it (before any, the node's clock), never going back within a topic
+  (:mod:`orthosis_ntsm.bag.log_time`). Header stamps stay inside the messages; the
+  scorer aligns by them.
 - Crash safety: see :mod:`orthosis_ntsm.bag.writer`; a steady-clock timer also flushes
   every ``flush_period`` when traffic stops.
 - Progress: every 10 ms (steady clock) it publishes the log time of the newest message
@@ -46,6 +48,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from orthosis_ntsm.ros import node_main as ros_node_main
 from orthosis_ntsm.ros.node_main import BatchingExecutor
+from orthosis_ntsm.bag.log_time import clock_sim_ns, ReceiveClock
 from orthosis_ntsm.bag.writer import BagWriter
 from orthosis_ntsm.core.node_params import RECORDER_PARAMS
 from orthosis_ntsm.core.node_params import STORAGES
@@ -128,6 +131,12 @@ class BagRecorder(Node):
         self._readers: dict[str, tuple[Any, Callable[[bytes], None]]] = {}
         """Resolved topic -> (its serialized subscription, the function writing a message)."""
         self._skipped: set[str] = set()
+        self._receive_clock = ReceiveClock(bool(self.get_parameter('use_sim_time').value))
+        self._clock_reader: Any = None
+        if self._receive_clock.sim_time and '/clock' not in self._wanted:
+            self._clock_reader = create_draining_subscription(
+                self, ClockMsg, '/clock', self._on_clock, compatible_qos([]), raw=True,
+                with_info=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
@@ -172,17 +181,39 @@ class BagRecorder(Node):
             return
         profiles = [info.qos_profile for info in infos]
         conn = self._writer.add_topic(topic, msgtype, [offered_qos(p) for p in profiles])
-        clock = self.get_clock()
         writer = self._writer
+        receive = self._receive_clock
+        node_clock = self.get_clock()
 
-        def write(data: bytes) -> None:
-            self._newest_log_ns = log_ns = clock.now().nanoseconds
+        def clock_now() -> int:
+            return node_clock.now().nanoseconds
+        is_clock = topic == '/clock'
+
+        def write(data: bytes, info: dict) -> None:
+            received = info['received_timestamp']
+            if is_clock:
+                receive.on_clock(received, clock_sim_ns(data))
+            elif receive.sim_time:
+                self._take_clock()
+            self._newest_log_ns = log_ns = receive.log_ns(topic, received, clock_now)
             writer.write(conn, log_ns, data)
 
         subscription = create_draining_subscription(
-            self, cls, topic, write, compatible_qos(profiles), raw=True)
+            self, cls, topic, write, compatible_qos(profiles), raw=True, with_info=True)
         self._readers[topic] = (subscription, write)
+        if is_clock:
+            self._clock_reader = subscription
         self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def _on_clock(self, data: bytes, info: dict) -> None:
+        self._receive_clock.on_clock(info['received_timestamp'], clock_sim_ns(data))
+
+    def _take_clock(self) -> None:
+        """Take the /clock messages waiting, so a message is mapped by the clocks before it."""
+        reader = self._clock_reader
+        if reader is not None:
+            drain(reader, self._readers['/clock'][1] if '/clock' in self._readers
+                  else self._on_clock, True)
 
     def _publish_progress(self) -> None:
         """Publish the newest log time written, if it moved since the last time."""
@@ -193,8 +224,9 @@ class BagRecorder(Node):
 
     def close(self) -> str:
         """Write what the subscriptions still hold, close the bag completely; return a summary."""
+        self._take_clock()
         for subscription, write in self._readers.values():
-            drain(subscription, write)
+            drain(subscription, write, True)
         counts = self._writer.counts
         self._writer.close()
         return f'closed {self._writer.path}: {sum(counts.values())} messages {counts}'

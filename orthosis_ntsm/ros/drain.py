@@ -21,14 +21,23 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 
-def drain(subscription: Subscription, callback: Callable[[Any], None]) -> int:
-    """Call ``callback(msg)`` for every message ``subscription`` holds; return how many."""
+def drain(subscription: Subscription, callback: Callable[..., None],
+          with_info: bool = False) -> int:
+    """
+    Call ``callback(msg)`` for every message ``subscription`` holds; return how many.
+
+    With ``with_info`` the callback gets ``(msg, info)``: rmw's message info, a dict with
+    ``received_timestamp`` and ``source_timestamp`` [ns, wall clock].
+    """
     count = 0
     try:
         with subscription.handle:
             while (taken := subscription.handle.take_message(
                     subscription.msg_type, subscription.raw)) is not None:
-                callback(taken[0])
+                if with_info:
+                    callback(taken[0], taken[1])
+                else:
+                    callback(taken[0])
                 count += 1
     except InvalidHandle:
         pass   # destroyed meanwhile
@@ -36,14 +45,23 @@ def drain(subscription: Subscription, callback: Callable[[Any], None]) -> int:
 
 
 def create_draining_subscription(node: Node, msg_type: type, topic: str,
-                                 callback: Callable[[Any], None], qos: QoSProfile | int,
-                                 raw: bool = False) -> Subscription:
-    """Return ``node.create_subscription(...)`` whose callback also drains the reader."""
+                                 callback: Callable[..., None], qos: QoSProfile | int,
+                                 raw: bool = False, with_info: bool = False) -> Subscription:
+    """
+    Return ``node.create_subscription(...)`` whose callback also drains the reader.
+
+    With ``with_info`` the callback gets ``(msg, info)`` (see :func:`drain`).
+    """
     subscription: Subscription | None = None
 
-    def on_message(msg: Any) -> None:
-        callback(msg)
-        drain(subscription, callback)
+    if with_info:
+        def on_message(msg: Any, info: Any) -> None:
+            callback(msg, info)
+            drain(subscription, callback, True)
+    else:
+        def on_message(msg: Any) -> None:
+            callback(msg)
+            drain(subscription, callback)
 
     subscription = node.create_subscription(msg_type, topic, on_message, qos, raw=raw)
     return subscription
