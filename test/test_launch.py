@@ -80,6 +80,12 @@ def test_launch_file_gives_the_nodes_the_runners_settings(mode, monkeypatch):
     controller = launched['ntsm_controller']['ros_arguments']
     for name in (('stall_timeout',) if mode == 'lockstep' else ('state_timeout', 'tick_offset')):
         assert any(a.startswith(f'{name}:=') for a in controller), name
+    if mode == 'lockstep':
+        # The autostarted simulator holds its first step until the recorder reports the
+        # start (recorder_lead > 0, test_sim_node), so the bag starts with the run.
+        sim = launched['orthosis_sim']['ros_arguments']
+        lead = [float(a.split(':=')[1]) for a in sim if a.startswith('recorder_lead:=')]
+        assert lead and lead[0] > 0.0
 
 
 def test_launch_file_without_out_leaves_the_bag_folder_to_the_recorder(monkeypatch):

@@ -228,15 +228,33 @@ def test_lockstep_holds_commands_while_the_recorder_lags(rig):
     assert [m.position[0] for m in r.states] == expected
 
 
-def test_lockstep_steps_on_when_the_recorder_goes_quiet(rig):
+def test_lockstep_waits_for_a_quiet_recorder_however_long(rig):
     r = paced_rig(rig, stall_timeout=0.05, recorder_lead=0.001)
     for _ in range(3):
         r.pub.publish(Float64(data=0.0))
-    r.spin_until(lambda: r.sim._held)
+    r.spin_until(lambda: r.sim.commands == 3 and r.sim._held and len(r.states) == 3)
+    stepped = len(r.states)
     held_at = time.monotonic()
-    r.spin_until(lambda: len(r.states) == 4, timeout=5.0)
-    assert time.monotonic() - held_at >= 0.9      # RECORDER_WAIT_TIMEOUT, 1 s
-    assert r.sim.stalls == 0                      # a held command is not a stall
+    r.spin_until(lambda: time.monotonic() - held_at > 1.5)   # past RECORDER_WAIT_TIMEOUT
+    assert len(r.states) == stepped and r.sim.stalls == 0     # held, not stepped, no stall
+    _progress(r, T0_NS + 2 * PERIOD_NS)
+    r.spin_until(lambda: len(r.states) == 4)
+    assert [stamp_ns(m) for m in r.states] == [T0_NS + k * PERIOD_NS for k in range(4)]
+
+
+def test_lockstep_does_not_step_before_the_recorder_is_connected(rig):
+    # However the simulator was started (autostart here, as the launch file does), with
+    # recorder_lead > 0 it steps only after the recorder reported the run's start; until
+    # then it republishes the start state for a recorder that subscribes late.
+    r = rig(autostart=True, stall_timeout=0.05, recorder_lead=0.08)
+    r.progress = r.node.create_publisher(Clock, 'recorder_progress', 10)
+    r.spin_until(lambda: r.states and r.progress.get_subscription_count() > 0)
+    r.pub.publish(Float64(data=1.0))
+    r.spin_until(lambda: r.sim.commands == 1 and len(r.states) >= 3)   # republished
+    assert {stamp_ns(m) for m in r.states} == {T0_NS} and len(r.sim._held) == 1
+    _progress(r, T0_NS)
+    r.spin_until(lambda: stamp_ns(r.states[-1]) == T0_NS + PERIOD_NS)
+    assert not r.sim._held
 
 
 def test_start_service_and_no_step_before_start(rig):

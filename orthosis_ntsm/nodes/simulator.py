@@ -72,7 +72,12 @@ CLOCK_QOS = DATA_QOS
 """/clock: reliable publisher; rclpy's time source subscribes best effort, depth 1."""
 
 RECORDER_WAIT_TIMEOUT = 1.0
-"""Wall seconds a held command waits for recorder_progress before stepping on anyway."""
+"""
+Wall seconds without recorder_progress after which a held command is reported (once a wait).
+
+Lock-step never steps on without the recorder: a recorder slower than the loop, or not yet
+connected, holds the loop, so the bag loses nothing. A dead recorder is the runner's to see.
+"""
 
 
 class OrthosisSim(Node):
@@ -108,6 +113,7 @@ class OrthosisSim(Node):
         self._recorded_ns: int | None = None   # the recorder's newest log time
         self._held: list[float] = []           # commands waiting for the recorder
         self._progress_at = -math.inf         # time.monotonic() of the newest progress
+        self._hold_reported = -math.inf       # time.monotonic() of the last wait warning
         self.recorder_waits = 0
         """Times a command was held for the recorder (lock-step pacing)."""
         self.started = False
@@ -227,6 +233,7 @@ class OrthosisSim(Node):
         if self._held or self._recorder_behind():
             if not self._held:
                 self.recorder_waits += 1
+                self._hold_reported = time.monotonic()
             self._held.append(current)
             return
         self._step(current)
@@ -242,9 +249,16 @@ class OrthosisSim(Node):
             self._finish()
 
     def _recorder_behind(self) -> bool:
-        """Return True when the recorder is more than ``recorder_lead`` behind (lock-step)."""
-        return (self._recorder_lead_ns > 0 and self._recorded_ns is not None
-                and self.time_ns - self._recorded_ns > self._recorder_lead_ns)
+        """
+        Return True when the recorder is more than ``recorder_lead`` behind (lock-step).
+
+        Before its first progress the recorder is behind: the loop does not step before it
+        has heard the run's start.
+        """
+        if self._recorder_lead_ns <= 0:
+            return False
+        return (self._recorded_ns is None
+                or self.time_ns - self._recorded_ns > self._recorder_lead_ns)
 
     def _on_recorder_progress(self, msg: Clock) -> None:
         self._recorded_ns = Time.from_msg(msg.clock).nanoseconds
@@ -258,13 +272,15 @@ class OrthosisSim(Node):
 
     def _check_stall(self) -> None:
         if self._held:
-            if time.monotonic() - self._progress_at >= RECORDER_WAIT_TIMEOUT:
+            now = time.monotonic()
+            if now - max(self._progress_at, self._hold_reported) >= RECORDER_WAIT_TIMEOUT:
+                self._hold_reported = now
                 self.get_logger().warning(
-                    f'no recorder_progress for {RECORDER_WAIT_TIMEOUT:g} s while holding a '
-                    'command for the recorder; stepping on without waiting for it')
-                self._recorded_ns = None
-                self._release_held()
-            self._last_command = time.monotonic()
+                    f'no recorder_progress for {RECORDER_WAIT_TIMEOUT:g} s at t = '
+                    f'{self.scenario_time:.3f} s: lock-step waits for the recorder')
+            if self._recorded_ns is None or self._recorded_ns < self._origin_ns:
+                self._publish_state(repeat=True)   # for a recorder that connects late
+            self._last_command = now
             return
         if time.monotonic() - self._last_command < self._stall_timeout:
             return
