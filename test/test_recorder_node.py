@@ -197,7 +197,7 @@ def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> Non
     for i in range(20):
         pubs.publish(i)
     spin_until(lambda: sum(recorder._writer.counts.values()) == 40
-               and progress and progress[-1] == recorder._newest_log_ns)
+               and progress and progress[-1] == max(recorder._newest.values()))
     announced = len(progress)
     for _ in range(5):                            # nothing new: no new progress
         executor.spin_once(timeout_sec=0.02)

@@ -236,10 +236,13 @@ def test_lockstep_waits_for_a_quiet_recorder_however_long(rig):
     stepped = len(r.states)
     held_at = time.monotonic()
     r.spin_until(lambda: time.monotonic() - held_at > 1.5)   # past RECORDER_WAIT_TIMEOUT
-    assert len(r.states) == stepped and r.sim.stalls == 0     # held, not stepped, no stall
+    held = {stamp_ns(m) for m in r.states}
+    assert len(held) == stepped and r.sim.stalls == 0         # held, not stepped, no stall
+    assert len(r.states) > stepped                            # the state again while held
     _progress(r, T0_NS + 2 * PERIOD_NS)
-    r.spin_until(lambda: len(r.states) == 4)
-    assert [stamp_ns(m) for m in r.states] == [T0_NS + k * PERIOD_NS for k in range(4)]
+    r.spin_until(lambda: stamp_ns(r.states[-1]) == T0_NS + 3 * PERIOD_NS)
+    stamps = sorted({stamp_ns(m) for m in r.states})
+    assert stamps == [T0_NS + k * PERIOD_NS for k in range(4)]
 
 
 def test_lockstep_does_not_step_before_the_recorder_is_connected(rig):

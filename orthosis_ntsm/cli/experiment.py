@@ -309,12 +309,40 @@ def run(args: argparse.Namespace) -> int:
          f'law {args.controller}, ROS_DOMAIN_ID={domain_id}, out {args.out}')
     session = Session(args, specs, node_env(domain_id), log_dir, duration, _log)
     code = session.run(manifest)
+    if code == 0:
+        code = check_bag(args.out / 'bag', args.mode, manifest)
     manifest['end_time'] = datetime.datetime.now(datetime.timezone.utc).isoformat()
     runner_manifest.write(args.out / 'manifest.json', manifest)
     _log(f'wrote {args.out / "manifest.json"}')
     if code == 0:
         runner_manifest.print_summary(args.out / 'bag', scenario, _log)
     return code
+
+
+def check_bag(bag: Path, mode: str, manifest: dict) -> int:
+    """Check the bag the run left (bag.check); return 0, or 1 naming what is missing."""
+    from orthosis_ntsm.bag.check import check_lockstep, check_realtime
+
+    try:
+        if mode == 'lockstep':
+            steps = int(manifest.get('simulator_status', {}).get('steps', -1))
+            if steps < 0:
+                raise OrthosisError('no simulator status: the steps to check against are '
+                                    'unknown')
+            problems = check_lockstep(bag, steps)
+        else:
+            problems = check_realtime(bag)
+    except OrthosisError as exc:
+        problems = [f'bag unreadable: {exc}']
+    manifest['bag_check'] = problems or 'complete'
+    if not problems:
+        _log('bag complete')
+        return 0
+    for problem in problems:
+        _log(f'bag incomplete: {problem}')
+    manifest['failure'] = 'bag incomplete: ' + '; '.join(problems)
+    manifest['status'] = 'incomplete'
+    return 1
 
 
 def check_out(out: Path) -> None:

@@ -49,6 +49,7 @@ from orthosis_ntsm.ros.diagnostics import status_array
 from orthosis_ntsm.ros.drain import create_draining_subscription
 from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.qos import DATA_QOS
+from orthosis_ntsm.ros.qos import LOCKSTEP_DATA_QOS
 from orthosis_ntsm.ros.ticker import check_tick_timing
 from orthosis_ntsm.ros.ticker import ClockTicker
 from orthosis_ntsm.core.controllers import Controller
@@ -182,9 +183,10 @@ class ControllerNode(Node):
         self.last_output: LawOutput | None = None
         """Law output of the last completed tick (None when it had no data)."""
 
-        self._command_pub = self.create_publisher(Float64, CURRENT_COMMAND, COMMAND_QOS)
+        output_qos = LOCKSTEP_DATA_QOS if self._lockstep else COMMAND_QOS
+        self._command_pub = self.create_publisher(Float64, CURRENT_COMMAND, output_qos)
         self._state_pub = self.create_publisher(
-            Float64MultiArray, CONTROLLER_STATE, COMMAND_QOS)
+            Float64MultiArray, CONTROLLER_STATE, output_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self._state_sub = create_draining_subscription(
             self, JointState, JOINT_STATES, self._on_joint_state, INPUT_QOS)

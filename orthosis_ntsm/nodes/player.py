@@ -7,7 +7,8 @@ Messages go out as the recorded CDR bytes (no decode and re-encode), each topic 
 QoS its publishers offered when it was recorded (from the bag's metadata), at the recorded
 log-time spacing divided by ``--rate``. With ``--clock`` the player publishes ``/clock``
 (and leaves a recorded ``/clock`` out) just before each message that moves time on: to the
-message's header stamp when it has one, else to its log time. So nodes with
+message's header stamp when it has one, else to its log time; a topic stamped ahead of its
+log times (setpoints published ahead, ``clock_topics``) does not move it. So nodes with
 ``use_sim_time`` run on the recorded sim time, and a lock-step controller sees the
 joint state for a tick stamped with the tick's time, as with the simulator (ros2 bag play
 uses the log time instead). Change a controller's gains meanwhile with
@@ -227,6 +228,30 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
     return 0
 
 
+AHEAD_LIMIT_NS = 20_000_000
+"""A topic stamped this much [ns] ahead of its log times (median) is published ahead."""
+
+
+def clock_topics(messages: Sequence[Message]) -> dict[str, bool]:
+    """
+    Return ``{topic: True}`` for the topics whose header stamps drive ``--clock``.
+
+    A stamped topic drives it unless its stamps run ahead of its log times, as setpoints a
+    trajectory publishes ahead of the clock do (``lead``): their stamps would move the
+    clock past the states. Other topics move it by log time only when nothing is stamped.
+    """
+    leads: dict[str, list[int]] = {}
+    types = {topic: msgtype for topic, msgtype, _, _ in messages}
+    for topic, msgtype, log_ns, data in messages:
+        if has_header(msgtype) and len(leads.setdefault(topic, [])) < 1000:
+            stamp = header_stamp_ns(data)
+            if stamp is not None:
+                leads[topic].append(stamp - log_ns)
+    driving = {topic for topic, values in leads.items()
+               if values and sorted(values)[len(values) // 2] <= AHEAD_LIMIT_NS}
+    return {topic: topic in driving for topic in types}
+
+
 def _play_once(messages: Sequence[Message], publishers: dict, clock_pub, rate: float,
                clock_type: type) -> None:
     """Publish every message at its recorded time, scaled by rate."""
@@ -236,7 +261,7 @@ def _play_once(messages: Sequence[Message], publishers: dict, clock_pub, rate: f
     first = messages[0][2]
     start = time.monotonic()
     last_clock = -CLOCK_STEP_NS
-    stamped = {msgtype: has_header(msgtype) for _, msgtype, _, _ in messages}
+    stamped = clock_topics(messages)
     for topic, msgtype, log_ns, data in messages:
         due = start + (log_ns - first) * 1e-9 / rate
         while True:
@@ -247,7 +272,7 @@ def _play_once(messages: Sequence[Message], publishers: dict, clock_pub, rate: f
             if not rclpy.ok():
                 return
         if clock_pub is not None:
-            now_ns = header_stamp_ns(data) if stamped[msgtype] else log_ns
+            now_ns = header_stamp_ns(data) if stamped[topic] else log_ns
             if now_ns is not None and now_ns - last_clock >= CLOCK_STEP_NS:
                 last_clock = now_ns
                 clock_pub.publish(clock_type(clock=Time(sec=now_ns // 1_000_000_000,

@@ -21,8 +21,8 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   scorer aligns by them.
 - Crash safety: see :mod:`orthosis_ntsm.bag.writer`; a steady-clock timer also flushes
   every ``flush_period`` when traffic stops.
-- Progress: every 10 ms (steady clock) it publishes the log time of the newest message
-  written on ``recorder_progress``, when it moved. A lock-step simulator with
+- Progress: every 10 ms (steady clock) it takes what every reader holds and publishes the
+  newest log time written on ``recorder_progress``, when it moved. A lock-step simulator with
   ``recorder_lead > 0`` waits on it, so a recorder starved of CPU falls behind by at most
   that much sim time and never loses messages to the writers' keep-last history.
 - SIGINT and SIGTERM (handled by :func:`orthosis_ntsm.ros.node_main.run`) end the spin;
@@ -140,7 +140,8 @@ class BagRecorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
-        self._newest_log_ns: int | None = None
+        self._newest: dict[str, int] = {}
+        """Topic -> the log time [ns] of its newest message written."""
         self._progress_ns: int | None = None
         self._progress_pub = self.create_publisher(ClockMsg, RECORDER_PROGRESS, PROGRESS_QOS)
         self._progress_timer = self.create_timer(BATCH_PERIOD, self._publish_progress,
@@ -195,8 +196,9 @@ class BagRecorder(Node):
                 receive.on_clock(received, clock_sim_ns(data))
             elif receive.sim_time:
                 self._take_clock()
-            self._newest_log_ns = log_ns = receive.log_ns(topic, received, clock_now)
+            log_ns = receive.log_ns(topic, received, clock_now)
             writer.write(conn, log_ns, data)
+            self._newest[topic] = log_ns
 
         subscription = create_draining_subscription(
             self, cls, topic, write, compatible_qos(profiles), raw=True, with_info=True)
@@ -216,11 +218,14 @@ class BagRecorder(Node):
                   else self._on_clock, True)
 
     def _publish_progress(self) -> None:
-        """Publish the newest log time written, if it moved since the last time."""
-        if self._newest_log_ns is not None and self._newest_log_ns != self._progress_ns:
-            self._progress_ns = self._newest_log_ns
-            self._progress_pub.publish(
-                ClockMsg(clock=Time(nanoseconds=self._progress_ns).to_msg()))
+        """Take what every reader holds, then publish the newest log time, if it moved."""
+        self._take_clock()
+        for subscription, write in self._readers.values():
+            drain(subscription, write, True)
+        progress = max(self._newest.values(), default=None)
+        if progress is not None and progress != self._progress_ns:
+            self._progress_ns = progress
+            self._progress_pub.publish(ClockMsg(clock=Time(nanoseconds=progress).to_msg()))
 
     def close(self) -> str:
         """Write what the subscriptions still hold, close the bag completely; return a summary."""

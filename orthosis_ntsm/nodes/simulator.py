@@ -57,6 +57,7 @@ from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.ticker import check_tick_timing
 from orthosis_ntsm.ros.ticker import ClockTicker
 from orthosis_ntsm.ros.qos import DATA_QOS
+from orthosis_ntsm.ros.qos import LOCKSTEP_DATA_QOS
 from orthosis_ntsm.ros.qos import PROGRESS_QOS
 from orthosis_ntsm.core.node_params import SIM_PARAMS
 from orthosis_ntsm.core.topics import CLOCK
@@ -67,9 +68,6 @@ from orthosis_ntsm.core.topics import RECORDER_PROGRESS
 from orthosis_ntsm.core.topics import SIM_NODE
 from orthosis_sim.scenario import load_scenario
 from orthosis_sim.world import SimCore
-
-CLOCK_QOS = DATA_QOS
-"""/clock: reliable publisher; rclpy's time source subscribes best effort, depth 1."""
 
 RECORDER_WAIT_TIMEOUT = 1.0
 """
@@ -125,9 +123,10 @@ class OrthosisSim(Node):
         self.rejected = 0
         """Commands refused: non-finite, or received before start / after the end."""
 
-        self._joint_pub = self.create_publisher(JointState, JOINT_STATES, DATA_QOS)
-        self._human_pub = self.create_publisher(Float64, HUMAN_TORQUE, DATA_QOS)
-        self._clock_pub = (self.create_publisher(Clock, CLOCK, CLOCK_QOS)
+        output_qos = LOCKSTEP_DATA_QOS if self.mode == 'lockstep' else DATA_QOS
+        self._joint_pub = self.create_publisher(JointState, JOINT_STATES, output_qos)
+        self._human_pub = self.create_publisher(Float64, HUMAN_TORQUE, output_qos)
+        self._clock_pub = (self.create_publisher(Clock, CLOCK, output_qos)
                            if self.mode == 'lockstep' else None)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self._command_sub = create_draining_subscription(self, Float64, CURRENT_COMMAND,
@@ -278,8 +277,9 @@ class OrthosisSim(Node):
                 self.get_logger().warning(
                     f'no recorder_progress for {RECORDER_WAIT_TIMEOUT:g} s at t = '
                     f'{self.scenario_time:.3f} s: lock-step waits for the recorder')
-            if self._recorded_ns is None or self._recorded_ns < self._origin_ns:
-                self._publish_state(repeat=True)   # for a recorder that connects late
+            # The state again: for a recorder that connects late, and so the controller's
+            # stall watchdog sees the simulator alive while it waits.
+            self._publish_state(repeat=True)
             self._last_command = now
             return
         if time.monotonic() - self._last_command < self._stall_timeout:

@@ -22,5 +22,18 @@ ACKNACK) and the controller's ticks clustered late at that phase. Best-effort (s
 QoS would be wrong for a command, and transient-local would hand a late joiner a stale one.
 """
 
+LOCKSTEP_DEPTH = 1000
+"""History depth of the lock-step loop's writers: 1000 periods."""
+
+LOCKSTEP_DATA_QOS = QoSProfile(depth=LOCKSTEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+"""
+DATA_QOS with a writer history of 1000, for the publishers of a lock-step loop.
+
+In lock-step the recorder's progress is its newest message on any topic; another topic's
+messages may still be on their way, and with 100 a starved recorder lost ten samples of
+controller_state in a 3 s run on a loaded machine. The cost measured above is a real-time
+one; lock-step has no deadline.
+"""
+
 PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 """recorder_progress: reliable, keep last 1 (only the newest value matters)."""

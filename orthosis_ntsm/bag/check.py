@@ -1,0 +1,66 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Is a run's bag complete? What the runner checks before it calls a run ok.
+
+Lock-step: the simulator's step count says what must be there. Every step's joint state,
+/clock and human_torque (and the start's), every step's command and controller_state
+sample. Real time: the joint states' stamps must have no gap longer than ``max_gap``.
+Each problem is one line naming the topic and what is missing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from orthosis_ntsm.bag.reader import bag_info, read_series
+from orthosis_ntsm.core.topics import (CLOCK, CONTROLLER_STATE, CURRENT_COMMAND, HUMAN_TORQUE,
+                                       JOINT_STATES)
+
+REALTIME_MAX_GAP = 0.01
+"""Real time: a joint-state gap longer than this [s] (ten periods at 1 kHz) is a hole."""
+
+
+def _count(counts: dict[str, int], name: str) -> int:
+    """Return the count of the bag topic called ``name`` in any namespace."""
+    return sum(n for topic, n in counts.items()
+               if topic == name or topic.rsplit('/', 1)[-1] == name.lstrip('/'))
+
+
+def stamp_gaps(stamps: np.ndarray, max_gap: float) -> tuple[int, float]:
+    """Return how many steps between distinct stamps [s] exceed ``max_gap``, and the longest."""
+    t = np.unique(stamps[np.isfinite(stamps)])
+    if len(t) < 2:
+        return 0, 0.0
+    steps = np.diff(t)
+    return int(np.count_nonzero(steps > max_gap)), float(steps.max())
+
+
+def check_lockstep(bag: str | Path, steps: int) -> list[str]:
+    """Return what the lock-step bag lacks for ``steps`` steps (empty: complete)."""
+    counts = bag_info(bag).counts
+    problems = []
+    series = read_series(bag, [JOINT_STATES])
+    distinct = len(np.unique(series[JOINT_STATES].stamp))
+    expected = {JOINT_STATES: (distinct, steps + 1), CLOCK: (_count(counts, CLOCK), steps + 1),
+                HUMAN_TORQUE: (_count(counts, HUMAN_TORQUE), steps + 1),
+                CURRENT_COMMAND: (_count(counts, CURRENT_COMMAND), steps),
+                CONTROLLER_STATE: (_count(counts, CONTROLLER_STATE), steps)}
+    for topic, (have, want) in expected.items():
+        if have < want:
+            what = 'distinct stamps' if topic == JOINT_STATES else 'messages'
+            problems.append(f'{topic}: {have} {what} for {steps} steps '
+                            f'({want - have} missing)')
+    return problems
+
+
+def check_realtime(bag: str | Path, max_gap: float = REALTIME_MAX_GAP) -> list[str]:
+    """Return the joint-state gaps longer than ``max_gap`` of a real-time bag."""
+    stamps = read_series(bag, [JOINT_STATES])[JOINT_STATES].stamp
+    gaps, longest = stamp_gaps(stamps, max_gap)
+    if not gaps:
+        return []
+    return [f'{JOINT_STATES}: {gaps} gaps longer than {max_gap * 1e3:g} ms '
+            f'(longest {longest * 1e3:.1f} ms)']
