@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from orthosis_ntsm.cli import score as score_cli
@@ -80,3 +81,29 @@ def test_console_entry_point_runs_as_a_process(bags):
     helped = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.cli.score', '--help'],
                             capture_output=True, text=True, timeout=60)
     assert helped.returncode == 0 and '--gain' in helped.stdout
+
+
+def test_gaps_and_truncation_are_reported_in_text_and_json(tmp_path, capsys):
+    import json as json_module
+    from test_score import simulate_loop, write_bag, write_manifest
+    run = simulate_loop(2.0)
+    keep = np.ones(len(run['t']), dtype=bool)
+    keep[800:850] = False                                # 50 ms of joint states lost
+    holed = {k: v[keep] for k, v in run.items()}
+    folder = tmp_path / 'run'
+    folder.mkdir()
+    write_bag(folder / 'bag', holed)
+    manifest = folder / 'manifest.json'
+    write_manifest(folder)
+    data = json_module.loads(manifest.read_text())
+    manifest.write_text(json_module.dumps({**data, 'duration': 3.0}))   # 2 s of a 3 s run
+    assert score_cli.main([str(folder), '--json']) == 0
+    result = json_module.loads(capsys.readouterr().out)
+    assert result['gaps']['count'] == 1
+    assert result['gaps']['longest_s'] == pytest.approx(0.051, abs=2e-3)
+    assert result['truncated'] == {'expected_s': 3.0, 'recorded_s': pytest.approx(2.0)}
+    assert score_cli.main([str(folder)]) == 0
+    text = capsys.readouterr().out
+    assert 'note: joint_states has 1 gaps longer than 10 ms' in text
+    assert "note: the bag is truncated: 2.000 s of the run's 3 s" in text
+    assert 'nan' not in text

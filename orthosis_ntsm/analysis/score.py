@@ -545,8 +545,33 @@ def score_run(run: Run) -> dict[str, Any]:
                 measured = result[f'{key}_time']
                 result[f'{key}_within_bound'] = (None if measured is None
                                                  else bool(measured <= bounds.as_dict()[bound]))
+    result.update(completeness(run, duration))
+    for key, value in metrics.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            run.notes.append(f'{key} is undefined (NaN) on {len(run.t)} samples over '
+                             f'{duration:.3g} s')
     result['notes'] = list(run.notes)
     return result
+
+
+def completeness(run: Run, duration: float) -> dict[str, Any]:
+    """Return the joint-state gaps and the truncation of a run, noting each in run.notes."""
+    steps = np.diff(run.t)
+    period = float(np.median(steps)) if len(steps) else 0.0
+    long = steps[steps > GAP_FACTOR * period] if period > 0 else steps[:0]
+    gaps = {'count': int(len(long)), 'longest_s': float(long.max()) if len(long) else 0.0,
+            'threshold_s': GAP_FACTOR * period}
+    if len(long):
+        run.notes.append(f'joint_states has {len(long)} gaps longer than '
+                         f'{GAP_FACTOR * period * 1e3:.3g} ms (longest '
+                         f'{gaps["longest_s"] * 1e3:.3g} ms): scores cover what is there')
+    expected = _number((run.manifest or {}).get('duration'))
+    truncated = None
+    if expected is not None and duration + 2 * period < expected - period:
+        truncated = {'expected_s': expected, 'recorded_s': duration + period}
+        run.notes.append(f'the bag is truncated: {duration + period:.3f} s of the run\'s '
+                         f'{expected:g} s')
+    return {'gaps': gaps, 'truncated': truncated}
 
 
 def finite_gains(gains: Mapping[str, float]) -> dict[str, float]:

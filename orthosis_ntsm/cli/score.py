@@ -43,7 +43,9 @@ def _print_text(entries: Sequence[dict[str, Any]]) -> None:
         print(entry['bag'] + (f'  [{entry["law"]}]' if entry['law'] else ''))
         for key, label in SUMMARY:
             value = entry[key]
-            print(f'  {label:>28}: ' + ('-' if value is None else f'{value:.4g}'))
+            text = ('-' if value is None else 'undefined (see notes)'
+                    if value != value else f'{value:.4g}')
+            print(f'  {label:>28}: {text}')
         bounds = entry['bounds']
         if bounds is not None:
             print(f'  {"t_r bound, t_s bound [s]":>28}: {bounds["reach_time_bound"]:.4g}, '
