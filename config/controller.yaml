@@ -71,7 +71,11 @@
     max_reference_velocity: 2.0
     # a reference closer than this to 0 or 2pi/3 is refused [rad]; [0, 0.5] rad
     reference_margin: 0.0
-    # enable once, on the first valid joint state; true or false; read at start only
+    # a reference stamped further than this from the node's clock is refused (keep it above the trajectory's lead) [s]; (0, 60] s
+    reference_stamp_window: 2.0
+    # enabling needs a valid reference younger than this; while enabled, older gives WARN naming why [s]; (0, 60] s
+    reference_timeout: 0.1
+    # enable once, when a valid joint state and reference are in; true or false; read at start only
     autostart: false
     # rate of /diagnostics (steady clock, so it keeps going when sim time stops) [Hz]; [0.1, 100] Hz
     diagnostics_rate_hz: 5.0

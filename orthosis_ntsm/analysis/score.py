@@ -12,9 +12,11 @@ controller, or from a real driver, is scored the same way. s = e + alpha_s |e_do
 sgn(e_dot) (eq. (15)) is computed from e and e_dot when the NTSM gains are known, from the
 run manifest or the command line.
 
-Unstamped messages (``current_command``, ``human_torque``: std_msgs/Float64) are put on the
-stamp axis through the joint states' (log time, stamp) pairs, so a bag recorded on wall
-time or on sim time gives the same axis. Disturbance windows come from ``human_torque``
+The commands sent are taken from ``controller_state`` (each sample carries its tick's time
+and the command sent) when it is recorded. Unstamped messages (``current_command`` without
+``controller_state``, ``human_torque``: std_msgs/Float64) are put on the stamp axis through
+the joint states' (log time, stamp) pairs, so a bag recorded on wall time or on sim time
+gives the same axis; the notes say so. Disturbance windows come from ``human_torque``
 where it is recorded (its non-zero stretches; assistive when tau_h theta_dot > 0 on the
 whole, resistive otherwise), else from the manifest's scenario.
 """
@@ -22,6 +24,7 @@ whole, resistive otherwise), else from the manifest's scenario.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -164,6 +167,21 @@ def map_log_time(log_ns: np.ndarray, js_log: np.ndarray, js_t: np.ndarray) -> np
     mapped[before] = log[before] - js_log[0] + js_t[0]
     mapped[after] = log[after] - js_log[-1] + js_t[-1]
     return mapped
+
+
+def _tick_times(state: TopicSeries | None) -> np.ndarray | None:
+    """
+    Return the tick times [s] of controller_state, or None without them.
+
+    Each sample carries its tick's time and the command sent at it, so the commands are
+    placed by stamp, not by when the recorder happened to receive them.
+    """
+    if state is None or state.fields['data'].ndim != 2 or not len(state.log_time):
+        return None
+    if not {'tick_time', 'u', 'u_raw'} <= set(state.labels):
+        return None
+    tick = state.fields['data'][:, state.labels.index('tick_time')].astype(np.float64)
+    return tick if np.all(np.isfinite(tick)) else None
 
 
 def _within(t: np.ndarray, values: np.ndarray, end: float, period: float) -> tuple:
@@ -353,18 +371,21 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
         run.notes.append('no run manifest next to the bag')
     period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     js_log = aligned['js_log']
-    if CURRENT_COMMAND in series:
+    tick_t = _tick_times(series.get(CONTROLLER_STATE))
+    if tick_t is not None:
+        data = series[CONTROLLER_STATE].fields['data']
+        labels = series[CONTROLLER_STATE].labels
+        st = tick_t - t0
+        run.current_t, run.current = _within(st, data[:, labels.index('u')], t[-1], period)
+        run.u_raw_t, run.u_raw = _within(st, data[:, labels.index('u_raw')], t[-1], period)
+    elif CURRENT_COMMAND in series:
         cur = series[CURRENT_COMMAND]
         ct = map_log_time(cur.log_time, js_log, t_abs) - t0
         run.current_t, run.current = _within(ct, cur.fields['data'], t[-1], period)
+        run.notes.append('current_command is unstamped and controller_state is missing: '
+                         'commands placed by log time')
     else:
         run.notes.append('no current_command in the bag: current scores left out')
-    if CONTROLLER_STATE in series:
-        state = series[CONTROLLER_STATE]
-        if 'u_raw' in state.labels and state.fields['data'].ndim == 2:
-            column = state.labels.index('u_raw')
-            st = map_log_time(state.log_time, js_log, t_abs) - t0
-            run.u_raw_t, run.u_raw = _within(st, state.fields['data'][:, column], t[-1], period)
     if HUMAN_TORQUE in series:
         human = series[HUMAN_TORQUE]
         ht = map_log_time(human.log_time, js_log, t_abs) - t0
@@ -435,8 +456,33 @@ def score_run(run: Run) -> dict[str, Any]:
                 measured = result[f'{key}_time']
                 result[f'{key}_within_bound'] = (None if measured is None
                                                  else bool(measured <= bounds.as_dict()[bound]))
+    result.update(completeness(run, duration))
+    for key, value in metrics.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            run.notes.append(f'{key} is undefined (NaN) on {len(run.t)} samples over '
+                             f'{duration:.3g} s')
     result['notes'] = list(run.notes)
     return result
+
+
+def completeness(run: Run, duration: float) -> dict[str, Any]:
+    """Return the joint-state gaps and the truncation of a run, noting each in run.notes."""
+    steps = np.diff(run.t)
+    period = float(np.median(steps)) if len(steps) else 0.0
+    long = steps[steps > GAP_FACTOR * period] if period > 0 else steps[:0]
+    gaps = {'count': int(len(long)), 'longest_s': float(long.max()) if len(long) else 0.0,
+            'threshold_s': GAP_FACTOR * period}
+    if len(long):
+        run.notes.append(f'joint_states has {len(long)} gaps longer than '
+                         f'{GAP_FACTOR * period * 1e3:.3g} ms (longest '
+                         f'{gaps["longest_s"] * 1e3:.3g} ms): scores cover what is there')
+    expected = run_manifest.number((run.manifest or {}).get('duration'))
+    truncated = None
+    if expected is not None and duration + 2 * period < expected - period:
+        truncated = {'expected_s': expected, 'recorded_s': duration + period}
+        run.notes.append(f'the bag is truncated: {duration + period:.3f} s of the run\'s '
+                         f'{expected:g} s')
+    return {'gaps': gaps, 'truncated': truncated}
 
 
 def finite_gains(gains: Mapping[str, float]) -> dict[str, float]:
