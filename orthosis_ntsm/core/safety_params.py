@@ -38,12 +38,40 @@ SAFETY_PARAMS: tuple[ParamSpec, ...] = (
               low=0.0, high=50.0, low_open=True),
     ParamSpec('reference_margin', 0.0, 'rad',
               'a reference closer than this to 0 or 2pi/3 is refused', low=0.0, high=0.5),
-    ParamSpec('autostart', False, '', 'enable once, on the first valid joint state',
-              read_only=True),
+    ParamSpec('reference_stamp_window', 2.0, 's',
+              "a reference stamped further than this from the node's clock is refused "
+              "(keep it above the trajectory's lead)", low=0.0, high=60.0, low_open=True),
+    ParamSpec('reference_timeout', 0.1, 's',
+              'enabling needs a valid reference younger than this; while enabled, older '
+              'gives WARN naming why', low=0.0, high=60.0, low_open=True),
+    ParamSpec('autostart', False, '',
+              'enable once, when a valid joint state and reference are in', read_only=True),
 )
 """Safety parameters; the controller node declares them next to CONTROLLER_PARAMS."""
 
 _SPECS = {spec.name: spec for spec in SAFETY_PARAMS}
+
+LOCKED_WHILE_ENABLED = ('law', 'joint_name')
+"""
+Controller parameters that change only while the output is not enabled.
+
+A law change is refused while enabled rather than made bumpless: the laws keep different
+states (the NTSM surface, the PID integrator), so there is no one rule that starts the new
+law from the command in force; measured on the dummy scenario, p -> pd jumped 8.67 A and
+pi -> ntsm 6.6 A in one tick. Disable, change the law, enable: the new law starts from its
+reset state with the output at 0 A.
+"""
+
+
+def check_live_change(previous: Mapping[str, Value], values: Mapping[str, Value],
+                      enabled: bool) -> None:
+    """Raise ParameterError when ``values`` changes a LOCKED_WHILE_ENABLED name while enabled."""
+    if not enabled:
+        return
+    for name in LOCKED_WHILE_ENABLED:
+        if name in values and values[name] != previous.get(name, values[name]):
+            raise ParameterError(f'parameter {name!r} can change only while the output is '
+                                 'not enabled; call ~/enable with false first')
 
 
 def check_safety_params(values: Mapping[str, Value],
