@@ -5,9 +5,11 @@
 import json
 import os
 from pathlib import Path
+import select
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -174,6 +176,50 @@ def test_node_death_names_node_keeps_bag_no_orphans(tmp_path, ros_env):
     assert manifest['exit_codes']['bag_recorder'] == 0
     assert (out / 'bag' / 'metadata.yaml').is_file()
     assert all(group_gone(n['pid']) for n in manifest['nodes'].values())
+
+
+def wait_exits(pids: dict[str, int], timeout: float) -> list[str]:
+    """Wait on the processes' pidfds until all exited; return the names still running."""
+    fds = {os.pidfd_open(pid): name for name, pid in pids.items()}
+    end = time.monotonic() + timeout
+    try:
+        while fds and time.monotonic() < end:
+            ready, _, _ = select.select(list(fds), [], [], end - time.monotonic())
+            for fd in ready:
+                os.close(fd)
+                del fds[fd]
+        return sorted(fds.values())
+    finally:
+        for fd in fds:
+            os.close(fd)
+
+
+def test_killed_runner_stops_its_nodes_and_the_bag_is_closed(tmp_path, ros_env):
+    # SIGKILL leaves the runner no chance to stop anything: the nodes stop themselves
+    # (SIGINT on the runner's death), and the recorder still closes its bag.
+    out = tmp_path / 'run'
+    proc = subprocess.Popen(runner(out, ros_env, '--duration', '30'), env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    pids = {}
+    try:
+        for line in proc.stdout:
+            words = line.split()
+            if 'started' in words and 'pid' in words:
+                pids[words[words.index('started') + 1]] = int(words[words.index('pid') + 1])
+            if 'started lockstep at t0' in line:
+                break
+        assert set(pids) == set(NODES), pids
+        proc.kill()
+        proc.wait(timeout=10)
+        alive = wait_exits(pids, RUN_TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in pids.values():
+            if not group_gone(pid):
+                os.killpg(pid, signal.SIGKILL)
+    assert not alive, f'still running after the runner was killed: {alive}'
+    assert (out / 'bag' / 'metadata.yaml').is_file()
 
 
 def test_node_failing_at_start_is_named(tmp_path, ros_env):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import signal
 from pathlib import Path
 from typing import Mapping
 from typing import MutableMapping
@@ -146,3 +147,29 @@ def lock_memory() -> tuple[bool, str]:
         return True, 'memory locked (mlockall)'
     return False, (f'memory not locked ({os.strerror(ctypes.get_errno())}): a page fault '
                    'may pause the loop; raise the memlock limit or grant CAP_IPC_LOCK')
+
+
+PARENT_VARIABLE = 'ORTHOSIS_PARENT_PID'
+"""Set by the experiment runner: the pid whose death stops the node (as by Ctrl-C)."""
+
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal this process gets when the thread that forked it exits."""
+
+
+def stop_with_parent(environ: Mapping[str, str]) -> str | None:
+    """
+    Ask the kernel for SIGINT when the runner that started this node dies, even by SIGKILL.
+
+    A runner killed outright cannot stop its nodes; without this they would run on, with
+    the recorder's bag never closed. Return None without ``ORTHOSIS_PARENT_PID``, else a
+    note to log. Raise OrthosisError if the runner is already gone.
+    """
+    value = environ.get(PARENT_VARIABLE, '')
+    if not value:
+        return None
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGINT, 0, 0, 0) != 0:
+        return f'will not stop with the runner ({os.strerror(ctypes.get_errno())})'
+    if str(os.getppid()) != value:
+        raise OrthosisError(f'the runner (pid {value}) that started this node is gone')
+    return f'stops with the runner (pid {value})'

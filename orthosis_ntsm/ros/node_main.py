@@ -42,6 +42,7 @@ from orthosis_ntsm.ros.env import lock_memory
 from orthosis_ntsm.ros.env import node_profile
 from orthosis_ntsm.ros.env import request_cpu_affinity
 from orthosis_ntsm.ros.env import request_rt_priority
+from orthosis_ntsm.ros.env import stop_with_parent
 
 FLUSH_TIMEOUT = 1.0
 """Longest wait at shutdown for reliable readers to acknowledge our last messages [s]."""
@@ -152,12 +153,15 @@ def run(name: str, make_node: Callable[[object], Node],
     try:
         affinity = request_cpu_affinity(os.environ)
         scheduling = request_rt_priority(os.environ)
+        parent = stop_with_parent(os.environ)
     except OrthosisError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
     # (ok, what) to log once the node exists. A real-time node also keeps its pages in
     # RAM, locked before rclpy maps its own.
     notes = [] if affinity is None else [affinity]
+    if parent is not None:
+        notes.append((True, parent))
     if scheduling is not None:
         notes += [scheduling, lock_memory()]
     profile_warning = node_profile(os.environ)

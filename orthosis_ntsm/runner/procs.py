@@ -23,6 +23,8 @@ import threading
 import time
 from typing import Callable, Sequence
 
+from orthosis_ntsm.ros.env import PARENT_VARIABLE
+
 SIGTERM_TIMEOUT = 5.0
 """Seconds from SIGINT to SIGTERM (launch's default sigterm_timeout)."""
 
@@ -69,8 +71,11 @@ class NodeProcess:
         self.stopping = False
         """True once the runner asked it to stop (an exit is then expected)."""
         self._log = open(self.log_path, 'wb')
+        # The node stops (SIGINT) if this process dies; Popen forks from this thread,
+        # which runs the whole session.
+        env = {**env, **spec.env, PARENT_VARIABLE: str(os.getpid())}
         self.popen = subprocess.Popen(
-            self.command, env={**env, **spec.env}, stdin=subprocess.DEVNULL, stdout=self._log,
+            self.command, env=env, stdin=subprocess.DEVNULL, stdout=self._log,
             stderr=subprocess.STDOUT, start_new_session=True)
         self.pid = self.popen.pid
         self.pgid = self.pid
