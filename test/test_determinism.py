@@ -65,8 +65,10 @@ def runs(tmp_path_factory):
     for i in range(2):
         env = dict(base)
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        # A domain of its own per run, away from the session's.
-        env['ROS_DOMAIN_ID'] = str(1 + (int(base['ROS_DOMAIN_ID']) + 40 + i) % 100)
+        # A domain of its own per run, away from the session's, inside the suite's range.
+        low, high = (int(x) for x in base.get('ORTHOSIS_TEST_DOMAINS', '1-100').split('-'))
+        own = int(base['ROS_DOMAIN_ID'])
+        env['ROS_DOMAIN_ID'] = str(low + (own - low + 1 + i) % (high - low + 1))
         results.append(lockstep_commands(tmp_path_factory.mktemp(f'det{i}'), env))
     return results
 
