@@ -49,7 +49,8 @@ def simulate_loop(seconds: float, law: str = 'ntsm', gains: dict | None = None,
         theta_d_dot = math.pi / 6 * math.cos(t)
         theta_d_ddot = -math.pi / 6 * math.sin(t)
         res = ctrl.step(theta, theta_dot, theta_d, theta_d_dot, theta_d_ddot, DT)
-        tau = sum(mag * math.tanh(theta_dot / 0.05) for a, b, mag in EFFORTS if a <= t < b)
+        # Each effort pushes with (+) or against (-) the actuator torque cm u.
+        tau = sum(mag * math.tanh(cm * res.u / 0.5) for a, b, mag in EFFORTS if a <= t < b)
         for name, value in (('t', t), ('theta', theta), ('theta_dot', theta_dot),
                             ('theta_d', theta_d), ('theta_d_dot', theta_d_dot),
                             ('theta_d_ddot', theta_d_ddot), ('u', res.u), ('u_raw', res.u_raw),

@@ -260,13 +260,14 @@ def align(path: str, js: TopicSeries, ref: TopicSeries) -> dict[str, Any]:
 
 
 def disturbance_windows(t: np.ndarray, tau: np.ndarray,
-                        theta_dot: np.ndarray) -> list[tuple[float, float, str]]:
+                        direction: np.ndarray) -> list[tuple[float, float, str]]:
     """
     Return (start, end, kind) of the non-zero stretches of the human torque ``tau``.
 
-    kind is 'assistive' when tau theta_dot > 0 over the stretch on the whole (the human
-    pushes with the motion), else 'resistive'. Stretches of one kind separated by less
-    than WINDOW_MERGE_GAP (the torque vanishes where the velocity reverses) are merged.
+    kind is 'assistive' when tau x direction > 0 over the stretch on the whole, else
+    'resistive'; ``direction`` is the actuator torque or current (the paper's tau_a tau_d,
+    section 4) or, without one, the velocity. Stretches of one kind separated by less
+    than WINDOW_MERGE_GAP (the torque vanishes where the direction reverses) are merged.
     """
     tau = np.asarray(tau, dtype=float)
     if len(tau) == 0:
@@ -276,7 +277,7 @@ def disturbance_windows(t: np.ndarray, tau: np.ndarray,
         return []
     active = np.abs(tau) > WINDOW_THRESHOLD * peak
     edges = np.flatnonzero(np.diff(np.concatenate(([0], active.astype(np.int8), [0]))))
-    power = tau * np.asarray(theta_dot, dtype=float)
+    power = tau * np.asarray(direction, dtype=float)
     stretches = []
     for start, stop in zip(edges[::2], edges[1::2]):
         kind = 'assistive' if float(np.sum(power[start:stop])) > 0.0 else 'resistive'
@@ -390,8 +391,12 @@ def load_run(path: str | Path, gains: Mapping[str, float] | None = None,
         human = series[HUMAN_TORQUE]
         ht = map_log_time(human.log_time, js_log, t_abs) - t0
         run.human_t, run.tau_human = _within(ht, human.fields['data'], t[-1], period)
-        velocity = np.interp(run.human_t, t, run.theta_dot)
-        run.windows = disturbance_windows(run.human_t, run.tau_human, velocity)
+        if run.current is not None and len(run.current):
+            direction = np.interp(run.human_t, run.current_t, run.current)  # tau_a = cm i
+        else:
+            direction = np.interp(run.human_t, t, run.theta_dot)
+            run.notes.append('no current: efforts classified against the velocity')
+        run.windows = disturbance_windows(run.human_t, run.tau_human, direction)
         run.windows_source = 'human_torque'
     elif run.manifest is not None:
         windows = _scenario_windows(run.manifest)
