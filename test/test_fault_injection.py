@@ -318,7 +318,7 @@ def inject(obs: Observer, graph: Graph, label: str, mode: str, count: int,
 
 
 def case_reference_for_another_joint(env: dict[str, str], workdir: Path) -> dict:
-    """References for another joint: autostart waits, ~/enable refuses, enabled says WARN."""
+    """Feed references for another joint: autostart waits, ~/enable refuses, enabled is WARN."""
     graph = Graph(env, workdir)
     obs = graph.obs
     try:

@@ -101,10 +101,10 @@ RECORDER_LEAD = 0.08
 """
 Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
 
-The writers keep the last 100 samples (ros.qos.DATA_DEPTH, 0.1 s at 1 kHz); a recorder that
-falls further behind loses the oldest. The simulator holds a command while it is more than
-80 ms of sim time ahead of the recorder's ``recorder_progress``: eight of the recorder's
-10 ms batches, inside that depth.
+The lock-step loop's writers keep the last 1000 samples (ros.qos.LOCKSTEP_DEPTH); a recorder
+that falls further behind loses the oldest. The simulator holds a command while it is more
+than 80 ms of sim time ahead of the recorder's ``recorder_progress``: eight of the
+recorder's 10 ms batches, well inside that depth.
 """
 
 DEFAULT_RT_PRIORITY = 50
