@@ -6,8 +6,9 @@ The documentation stays a user guide: short, linked, current, about the product.
 The README has at most 200 lines and lists every console script of setup.py; the changelog
 has a dated section for the package's version; every relative link in the README, doc/ and
 msg_docs/ resolves, and so does every repository path and dotted Python name they give in
-backticks, and every doc/ page any tracked file names; no tracked file but the changelog
-tells how the package was developed or refers to notes outside the repository.
+backticks, and every doc/ page any tracked file names; no page holds a placeholder; no
+tracked file but the changelog tells how the package was developed or refers to notes
+outside the repository.
 """
 
 from __future__ import annotations
@@ -140,6 +141,15 @@ def test_named_code_exists(page: Path):
         elif PYTHON_NAME.match(name) and not resolves(name):
             missing.append(name)
     assert missing == []
+
+
+@pytest.mark.parametrize('page', markdown_pages(), ids=lambda p: str(p.relative_to(REPO_ROOT)))
+def test_no_placeholder_in_the_docs(page: Path):
+    placeholder = re.compile(r'^[A-Z][A-Z0-9_]{3,}$|\b(TODO|TBD|FIXME)\b')
+    lines = page.read_text(encoding='utf-8').splitlines()
+    found = [f'{number}: {line}' for number, line in enumerate(lines, 1)
+             if placeholder.search(line.strip())]
+    assert found == []
 
 
 def test_doc_pages_named_anywhere_exist():
