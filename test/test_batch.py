@@ -148,8 +148,8 @@ def test_envelopes_equal_the_scalar_envelope():
 @pytest.mark.parametrize('seed', [0, 1, 77, 2 ** 32 + 5])
 def test_gauss_sequence_is_pythons_random_gauss(seed):
     rng = random.Random(seed)
-    assert gauss_sequence(seed, 1001, 0.3).tolist() == [rng.gauss(0.0, 0.3)
-                                                         for _ in range(1001)]
+    want = [rng.gauss(0.0, 0.3) for _ in range(1001)]
+    assert gauss_sequence(seed, 1001, 0.3).tolist() == want
 
 
 def test_human_arrays_equal_human_torque():
