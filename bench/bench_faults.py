@@ -148,6 +148,11 @@ def main(argv: list[str] | None = None) -> int:
                           f"0 A while stopped and after release ({r['state_after_release']}) "
                           f"until ~/enable; gamma_s refused ({r['parameter_reason'][:60]}), "
                           f"kept {r['old_value_kept']}"))
+    bench.case('use_sim_time:=true set on a running real-time controller',
+               cases.case_use_sim_time_at_run_time,
+               lambda r: (r['refused'] and r['kept'] is False and r['commands_per_s'] > 20,
+                          f"refused ({r['reason'][:60]}), still {r['commands_per_s']:.0f} "
+                          f"commands/s, {r['state']}"))
     for _ in range(args.repeat):
         seconds = round(rnd.uniform(1.2, 3.0), 3)
         bench.case(f'recorder SIGKILL after {seconds:g} s at 1 kHz',

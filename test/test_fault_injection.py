@@ -355,6 +355,27 @@ def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
         graph.close()
 
 
+def case_use_sim_time_at_run_time(env: dict[str, str], workdir: Path) -> dict:
+    """Set use_sim_time:=true on a running real-time controller through the service."""
+    graph = Graph(env, workdir)
+    obs = graph.obs
+    try:
+        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
+                                        'state_timeout': 0.1})
+        obs.start_feeding('knee')
+        obs.wait_commands(50, 'non-zero commands', 30.0, graph.live(), nonzero=True)
+        result = obs.set_parameter('use_sim_time', True)
+        kept = obs.get_parameter('use_sim_time')
+        start = time.monotonic()
+        obs.wait_commands(200, 'commands after the attempt', 10.0, graph.live())
+        took = time.monotonic() - start
+        return {'refused': not result.successful, 'reason': result.reason, 'kept': kept,
+                'commands_per_s': 200 / took, 'state': obs.last_diag().get('state'),
+                'fault': obs.last_diag().get('last_fault_reason')}
+    finally:
+        graph.close()
+
+
 def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.5) -> dict:
     """Publish current_command at 1 kHz into a recorder, SIGKILL it, recover the bag."""
     from std_msgs.msg import Float64
@@ -526,6 +547,16 @@ def test_estop_and_invalid_parameter(ros_env, tmp_path):
     assert r['enabled_after_release'], r
     assert r['parameter_rejected'] and 'gamma_s' in r['parameter_reason'], r
     assert r['old_value_kept'] == 1.5 and r['valid_parameter_accepted'], r
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_use_sim_time_refused_at_run_time(ros_env, tmp_path):
+    r = case_use_sim_time_at_run_time(ros_env, tmp_path)
+    assert r['refused'] and 'use_sim_time' in r['reason'] and r['kept'] is False, r
+    # Frozen ticks would send no command at all; a loaded machine may still fault the output
+    # (stale_state), which then goes on at 0 A on the wall clock.
+    assert r['commands_per_s'] > 20, r
 
 
 @pytest.mark.ros

@@ -68,7 +68,13 @@ def constraints_text(spec: ParamSpec) -> str:
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """Return the ParameterDescriptor of ``spec``: description with unit, range, type."""
+    """
+    Return the ParameterDescriptor of ``spec``: description with unit, range, type.
+
+    A ``read_only`` spec says so in its constraints; the descriptor's own ``read_only``
+    flag stays false because rclpy would then refuse a change before the node's callback,
+    with no reason but the name. :class:`ParameterGate` refuses it, saying why.
+    """
     unit = f' [{spec.unit}]' if spec.unit else ''
     result = ParameterDescriptor(
         name=spec.name,
