@@ -34,6 +34,7 @@ DATA_FILES = [
     (os.path.join('share', PACKAGE_NAME), ['package.xml']),
     share('config', 'config/*.yaml'),
     share('config/scenarios', 'config/scenarios/*.yaml'),
+    share('config/sweeps', 'config/sweeps/*.yaml'),
     share('launch', 'launch/*.py'),
     share('msg_docs', 'msg_docs/*.md'),
 ]
@@ -50,6 +51,9 @@ CONSOLE_SCRIPTS = [
     'orthosis_play = orthosis_ntsm.nodes.player:main',
     'orthosis_replay = orthosis_ntsm.cli.replay:main',
     'orthosis_bag_recover = orthosis_ntsm.cli.recover:main',
+    'orthosis_identify = orthosis_ntsm.cli.identify:main',
+    'orthosis_sweep = orthosis_ntsm.cli.sweep:main',
+    'orthosis_tune = orthosis_ntsm.cli.tune:main',
 ]
 
 setup(

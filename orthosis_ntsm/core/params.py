@@ -10,6 +10,7 @@ pages in ``msg_docs/`` are checked against them, and the core validates with the
 from __future__ import annotations
 
 from dataclasses import dataclass
+import difflib
 import math
 from typing import Iterable, Mapping
 
@@ -158,8 +159,14 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
 )
 """Controller settings other than gains and safety."""
 
+PROFILES: tuple[str, ...] = ('sinusoid', 'multisine')
+"""Reference profiles: the paper's sinusoid and an excitation for identification."""
+
 TRAJECTORY_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('rate_hz', 1000.0, 'Hz', 'publishing rate', low=1.0, high=10000.0),
+    ParamSpec('profile', 'sinusoid', '',
+              'sinusoid (paper); multisine: harmonics 1, 2, 3, 5, 8, 13 of frequency with '
+              'amplitudes ~1/k, peak = amplitude (identification)', choices=PROFILES),
     ParamSpec('mean', math.pi / 4.0, 'rad', 'mean knee angle (paper: pi/4)',
               low=RANGE_OF_MOTION[0], high=RANGE_OF_MOTION[1]),
     ParamSpec('amplitude', math.pi / 6.0, 'rad', 'sinusoid amplitude (paper: pi/6)',
@@ -185,8 +192,20 @@ def validated(specs: Iterable[ParamSpec], values: Mapping[str, Value] | None,
     table = {spec.name: spec for spec in specs}
     result = {name: spec.default for name, spec in table.items()}
     for name, value in (values or {}).items():
-        if name not in table:
-            raise ParameterError(
-                f'unknown parameter {name!r}; expected one of {", ".join(table)}')
-        result[name] = table[name].check(value)
+        result[name] = lookup(table.values(), name).check(value)
     return result
+
+
+def lookup(specs: Iterable[ParamSpec], name: str) -> ParamSpec:
+    """Return the spec called ``name``, or raise ParameterError naming the nearest name."""
+    table = {spec.name: spec for spec in specs}
+    if name in table:
+        return table[name]
+    raise ParameterError(f'unknown parameter {name!r}{nearest_hint(name, table)}')
+
+
+def nearest_hint(name: str, names: Iterable[str]) -> str:
+    """Return ``'; did you mean X?'`` for the valid name nearest ``name``, else all names."""
+    names = list(names)
+    close = difflib.get_close_matches(name, names, n=1, cutoff=0.5)
+    return f'; did you mean {close[0]!r}?' if close else f'; expected one of {", ".join(names)}'

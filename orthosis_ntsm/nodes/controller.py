@@ -49,9 +49,9 @@ from orthosis_ntsm.ros.diagnostics import status_array
 from orthosis_ntsm.ros.drain import create_draining_subscription
 from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.qos import DATA_QOS
+from orthosis_ntsm.ros.qos import LOCKSTEP_DATA_QOS
 from orthosis_ntsm.ros.ticker import ClockTicker
 from orthosis_ntsm.core.controllers import Controller
-from orthosis_ntsm.errors import ParameterError
 from orthosis_ntsm.core.controller_state import state_row
 from orthosis_ntsm.core.controller_state import STATE_FIELDS
 from orthosis_ntsm.core.law import LawOutput
@@ -65,6 +65,7 @@ from orthosis_ntsm.core.params import NTSM_PARAMS
 from orthosis_ntsm.core.params import PID_PARAMS
 from orthosis_ntsm.core.params import Value
 from orthosis_ntsm.core.safety import ERROR
+from orthosis_ntsm.core.safety_params import check_live_change
 from orthosis_ntsm.core.safety import JointSample
 from orthosis_ntsm.core.safety import Reason
 from orthosis_ntsm.core.safety import SAFETY_PARAMS
@@ -147,9 +148,10 @@ class ControllerNode(Node):
         self.last_output: LawOutput | None = None
         """Law output of the last completed tick (None when it had no data)."""
 
-        self._command_pub = self.create_publisher(Float64, CURRENT_COMMAND, COMMAND_QOS)
+        output_qos = LOCKSTEP_DATA_QOS if self._lockstep else COMMAND_QOS
+        self._command_pub = self.create_publisher(Float64, CURRENT_COMMAND, output_qos)
         self._state_pub = self.create_publisher(
-            Float64MultiArray, CONTROLLER_STATE, COMMAND_QOS)
+            Float64MultiArray, CONTROLLER_STATE, output_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self._state_sub = create_draining_subscription(
             self, JointState, JOINT_STATES, self._on_joint_state, INPUT_QOS)
@@ -215,10 +217,8 @@ class ControllerNode(Node):
         check_controller_params(values)
         if startup:
             return
-        if values['joint_name'] != self._values['joint_name'] \
-                and self._supervisor.state is SafetyState.ENABLED:
-            raise ParameterError("parameter 'joint_name' can change only while the output "
-                                 'is not enabled; call ~/enable with false first')
+        check_live_change(self._values, values,
+                          self._supervisor.state is SafetyState.ENABLED)
 
     def _apply_changes(self) -> None:
         """Take the parameter changes since the last tick into account."""
@@ -298,19 +298,30 @@ class ControllerNode(Node):
         setpoint = setpoint_of(msg, joint)
         if setpoint is None:
             self.counters['reference_malformed'] += 1
+            why = (f'reference ignored: needs one point with a position for {joint!r} '
+                   f'(joint_names {list(msg.joint_names)})')
+            self._supervisor.on_malformed_reference(why)
             if self.counters['reference_malformed'] == 1:
-                self.get_logger().warning(
-                    f'reference ignored: needs one point with a position for {joint!r} '
-                    f'(joint_names {list(msg.joint_names)}); further ones are only counted')
+                self.get_logger().warning(why + '; further ones are only counted')
             return
         refusal = self._supervisor.on_reference(
             setpoint.theta_d, setpoint.theta_d_dot, setpoint.theta_d_ddot,
             setpoint.stamp_ns / 1e9, self._now())
         if refusal is None:
             self._references.add(setpoint.stamp_ns, setpoint)
+        elif refusal.reason in Reason.REFERENCE_UNUSED:
+            self._log_stamp_refusal(refusal)
+            return  # not used, and no tick waits on it
         self._ticks.saw_reference(setpoint.stamp_ns)
         self._log_events()
         self._try_complete()
+
+    def _log_stamp_refusal(self, refusal) -> None:
+        """Log the first reference refused for its stamp; the rest are counted."""
+        count = self._supervisor.counts()['rejected'][refusal.reason]
+        if count == 1:
+            self.get_logger().warning(f'reference refused ({refusal.reason}): '
+                                      f'{refusal.message}; further ones are only counted')
 
     def _on_estop(self, msg: Bool) -> None:
         self._supervisor.set_estop(bool(msg.data), self._now())
