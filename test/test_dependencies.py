@@ -22,9 +22,14 @@ ROSDEP_KEY = {
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib',
     'rosbags': 'python3-rosbags-pip', 'lz4': 'python3-rosbags-pip',
-    'backports': 'python3-rosbags-pip',
+    'backports': 'python3-rosbags-pip', 'scipy': 'python3-scipy', 'dask': 'python3-dask',
+    'distributed': 'python3-distributed', 'tqdm': 'python3-tqdm', 'cma': None,
 }
-"""Top-level module -> its package.xml key (lz4 and backports.zstd come with rosbags)."""
+"""
+Top-level module -> its package.xml key (lz4 and backports.zstd come with rosbags).
+
+None: rosdistro has no key; package.xml must then say ``pip install <module>`` in a comment.
+"""
 
 ROS_INSTALL_ONLY = {'launch', 'launch_ros'}
 """Only a full ROS 2 install has these (the launch file); there is no PyPI wheel."""
@@ -56,22 +61,32 @@ def requirement_names() -> set[str]:
     """Return the distributions requirements.txt installs: its lines and what they need."""
     todo = []
     for line in (REPO_ROOT / 'requirements.txt').read_text(encoding='utf-8').splitlines():
-        match = re.match(r'^\s*([A-Za-z0-9_.\-]+)', line.split('#', 1)[0])
-        if match:
-            todo.append(match.group(1))
-    seen: set[str] = set()
+        todo += requirement(line.split('#', 1)[0], set())
+    seen: set[tuple[str, frozenset[str]]] = set()
     while todo:
-        name = normalized(todo.pop())
-        if name in seen:
+        name, extras = todo.pop()
+        if (name, frozenset(extras)) in seen:
             continue
-        seen.add(name)
+        seen.add((name, frozenset(extras)))
         try:
             requires = metadata.requires(name) or []
         except metadata.PackageNotFoundError:
             continue
-        todo += [re.match(r'^\s*([A-Za-z0-9_.\-]+)', spec).group(1) for spec in requires
-                 if 'extra ==' not in spec]
-    return seen
+        for spec in requires:
+            todo += requirement(spec, extras)
+    return {name for name, _extras in seen}
+
+
+def requirement(spec: str, extras: set[str]) -> list[tuple[str, set[str]]]:
+    """Return [(distribution, its extras)] of one requirement, [] if its extra is not wanted."""
+    match = re.match(r'^\s*([A-Za-z0-9_.\-]+)\s*(?:\[([^\]]*)\])?', spec)
+    if not match:
+        return []
+    wanted = re.search(r'extra\s*==\s*[\'"]([^\'"]+)[\'"]', spec)
+    if wanted and wanted.group(1) not in extras:
+        return []
+    own = {item.strip() for item in (match.group(2) or '').split(',') if item.strip()}
+    return [(normalized(match.group(1)), own)]
 
 
 def normalized(name: str) -> str:
@@ -86,6 +101,13 @@ def package_keys() -> set[str]:
             if element.tag.endswith('depend') and element.text}
 
 
+def pip_notes() -> set[str]:
+    """Return the names package.xml's comments tell to ``pip install``."""
+    text = (REPO_ROOT / 'package.xml').read_text(encoding='utf-8')
+    return {name for names in re.findall(r'pip install ([\w .,-]+)', text)
+            for name in re.findall(r'[A-Za-z][\w.-]*', names)}
+
+
 def test_every_import_has_a_rosdep_key():
     unknown = {top: path for top, path in imported_top_levels().items()
                if top not in ROSDEP_KEY}
@@ -93,7 +115,7 @@ def test_every_import_has_a_rosdep_key():
 
 
 def test_every_import_is_declared_in_requirements_and_package_xml():
-    installed, keys = requirement_names(), package_keys()
+    installed, keys, notes = requirement_names(), package_keys(), pip_notes()
     providers = metadata.packages_distributions()
     missing = []
     for top, path in sorted(imported_top_levels().items()):
@@ -102,8 +124,12 @@ def test_every_import_is_declared_in_requirements_and_package_xml():
             if not dists & installed:
                 missing.append(f'{top} ({path}): from {sorted(dists) or "nothing installed"}, '
                                'which requirements.txt does not install')
-        if ROSDEP_KEY[top] not in keys:
-            missing.append(f'{top} ({path}): {ROSDEP_KEY[top]} not in package.xml')
+        key = ROSDEP_KEY[top]
+        if key is None and top not in notes:
+            missing.append(f'{top} ({path}): no rosdep key, and package.xml does not say '
+                           f'pip install {top}')
+        elif key is not None and key not in keys:
+            missing.append(f'{top} ({path}): {key} not in package.xml')
     assert not missing, missing
 
 
