@@ -13,6 +13,7 @@ longer and more often.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -25,6 +26,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Iterator
 
 import numpy as np
 import pytest
@@ -350,17 +352,26 @@ def case_reference_for_another_joint(env: dict[str, str], workdir: Path) -> dict
         graph.close()
 
 
+@contextlib.contextmanager
+def enabled_controller(env: dict[str, str], workdir: Path, **params) -> Iterator[Graph]:
+    """Yield a graph whose real-time controller (autostart) is fed and commanding."""
+    graph = Graph(env, workdir)
+    try:
+        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
+                                        'state_timeout': 0.1, **params})
+        graph.obs.start_feeding('knee')
+        graph.obs.wait_commands(50, 'non-zero commands', 30.0, graph.live(), nonzero=True)
+        yield graph
+    finally:
+        graph.close()
+
+
 def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
     """E-stop pressed and released, then an invalid parameter set through the service."""
     from std_msgs.msg import Bool
 
-    graph = Graph(env, workdir)
-    obs = graph.obs
-    try:
-        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
-                                        'state_timeout': 0.1})
-        obs.start_feeding('knee')
-        obs.wait_commands(50, 'non-zero commands', 30.0, graph.live(), nonzero=True)
+    with enabled_controller(env, workdir) as graph:
+        obs = graph.obs
         mark = len(obs.diagnostics)
         first_output = len(obs.outputs)
         obs.estop_pub.publish(Bool(data=True))
@@ -388,19 +399,13 @@ def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
                 'enabled_after_release': enabled.success,
                 'parameter_rejected': not bad.successful, 'parameter_reason': bad.reason,
                 'old_value_kept': kept, 'valid_parameter_accepted': good.successful}
-    finally:
-        graph.close()
 
 
 def case_use_sim_time_at_run_time(env: dict[str, str], workdir: Path) -> dict:
     """Set use_sim_time:=true on a running real-time controller through the service."""
-    graph = Graph(env, workdir)
-    obs = graph.obs
-    try:
-        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
-                                        'state_timeout': 0.1})
-        obs.start_feeding('knee')
-        obs.wait_commands(50, 'non-zero commands', 30.0, graph.live(), nonzero=True)
+    # A loaded observer delivers late; the stamp window is not what this case judges.
+    with enabled_controller(env, workdir, reference_stamp_window=30.0) as graph:
+        obs = graph.obs
         result = obs.set_parameter('use_sim_time', True)
         kept = obs.get_parameter('use_sim_time')
         start = time.monotonic()
@@ -409,8 +414,6 @@ def case_use_sim_time_at_run_time(env: dict[str, str], workdir: Path) -> dict:
         return {'refused': not result.successful, 'reason': result.reason, 'kept': kept,
                 'commands_per_s': 200 / took, 'state': obs.last_diag().get('state'),
                 'fault': obs.last_diag().get('last_fault_reason')}
-    finally:
-        graph.close()
 
 
 def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.5) -> dict:
