@@ -25,9 +25,9 @@ from typing import Any, Callable
 import yaml
 
 from orthosis_ntsm.errors import one_line, OrthosisError, ScenarioError
-from orthosis_ntsm.core.params import RANGE_OF_MOTION
-from orthosis_ntsm.core.reference import SinusoidReference
-from orthosis_sim.human import EffortWindow, HumanTorque
+from orthosis_ntsm.core.params import PROFILES, RANGE_OF_MOTION
+from orthosis_ntsm.core.reference import make_reference
+from orthosis_sim.human import DIRECTIONS, EffortWindow, HumanTorque
 from orthosis_sim.plant import Plant, PlantParams
 from orthosis_sim.sensor import (DEFAULT_COUNTS_PER_REV, DEFAULT_PLACEMENT,
                                  DEFAULT_VELOCITY_WINDOW, Sensor, SensorConfig)
@@ -56,8 +56,8 @@ class Scenario:
     duration: float
     initial_theta: float
     initial_theta_dot: float
-    reference: dict[str, float]
-    """SinusoidReference keyword arguments: mean, amplitude, frequency, smooth_start."""
+    reference: dict[str, float | str]
+    """make_reference values: profile, mean, amplitude, frequency, smooth_start."""
     human: HumanTorque
     encoder: SensorConfig
     current_limit: float
@@ -210,6 +210,12 @@ class _Parser:
             raise self.fail(where, f'= {value!r} must be <= {high}')
         return value
 
+    def choice(self, value: Any, where: str, choices: tuple[str, ...]) -> str:
+        """Return ``value`` if it is one of ``choices``."""
+        if value not in choices:
+            raise self.fail(where, f'must be one of {", ".join(choices)}, got {value!r}')
+        return value
+
     def integer(self, value: Any, where: str, low: int = 0) -> int:
         """Return an integer >= low."""
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -299,23 +305,28 @@ class _Parser:
         theta_dot = self.number(items['theta_dot'], 'initial_state.theta_dot', -10.0, 10.0)
         return theta, theta_dot
 
-    def reference(self, value: Any) -> dict[str, float]:
-        """Return SinusoidReference arguments (paper defaults), checked by the reference."""
-        keys = ('mean', 'amplitude', 'frequency', 'smooth_start')
-        items = self.mapping(value, 'reference', keys)
-        ref = {'mean': math.pi / 4.0, 'amplitude': math.pi / 6.0, 'frequency': 1.0,
-               'smooth_start': 0.0}
+    def reference(self, value: Any) -> dict[str, float | str]:
+        """Return make_reference values (paper defaults), checked by the reference."""
+        keys = ('profile', 'mean', 'amplitude', 'frequency', 'smooth_start')
+        items = dict(self.mapping(value, 'reference', keys))
+        profile = items.pop('profile', 'sinusoid')
+        if profile not in PROFILES:
+            raise self.fail('reference.profile', f'must be one of {", ".join(PROFILES)}, '
+                            f'got {profile!r}')
+        ref: dict[str, float | str] = {
+            'profile': profile, 'mean': math.pi / 4.0, 'amplitude': math.pi / 6.0,
+            'frequency': 1.0, 'smooth_start': 0.0}
         ref.update({key: self.number(v, f'reference.{key}') for key, v in items.items()})
         try:
-            SinusoidReference(**ref)
+            make_reference(ref)
         except (OrthosisError, ValueError) as exc:
             raise self.fail('reference', str(exc)) from None
         return ref
 
     def human(self, value: Any, seed: int) -> HumanTorque:
         """Return the human torque script."""
-        items = self.mapping(value, 'human', ('windows', 'velocity_scale', 'disturbance',
-                                              'noise'))
+        items = self.mapping(value, 'human', ('windows', 'relative_to', 'velocity_scale',
+                                              'torque_scale', 'disturbance', 'noise'))
         windows_data = items.get('windows') or []
         if not isinstance(windows_data, list):
             raise self.fail('human.windows', 'must be a list of windows')
@@ -345,6 +356,10 @@ class _Parser:
             windows=tuple(windows),
             velocity_scale=self.number(items.get('velocity_scale', 0.05),
                                        'human.velocity_scale', 0.0, low_open=True),
+            relative_to=self.choice(items.get('relative_to', 'actuator'), 'human.relative_to',
+                                    DIRECTIONS),
+            torque_scale=self.number(items.get('torque_scale', 0.5), 'human.torque_scale',
+                                     0.0, low_open=True),
             constant=self.number(dist.get('constant', 0.0), 'human.disturbance.constant'),
             amplitude=self.number(dist.get('amplitude', 0.0), 'human.disturbance.amplitude'),
             frequency=self.number(dist.get('frequency', 0.0), 'human.disturbance.frequency',
