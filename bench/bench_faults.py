@@ -141,13 +141,31 @@ def main(argv: list[str] | None = None) -> int:
         ok, text = judge_input(row)
         bench.rows.append({'fault': row['fault'], 'outcome': text, 'passed': ok, 'data': row})
         print(f'{"pass" if ok else "FAIL"}  {row["fault"]} -> {text}', flush=True)
-    bench.case('e-stop pressed, released; gamma_s = 2.5 set', cases.case_estop_and_parameter,
+    bench.case('e-stop pressed, released; gamma_s = 2.5 set; law changed while enabled',
+               cases.case_estop_and_parameter,
                lambda r: (r['zero_while_stopped'] and r['state_after_release'] == 'ESTOP'
                           and r['enabled_after_release'] and r['parameter_rejected']
-                          and r['old_value_kept'] == 1.5,
+                          and r['old_value_kept'] == 1.5 and r['law_change_refused'],
                           f"0 A while stopped and after release ({r['state_after_release']}) "
                           f"until ~/enable; gamma_s refused ({r['parameter_reason'][:60]}), "
-                          f"kept {r['old_value_kept']}"))
+                          f"kept {r['old_value_kept']}; law change refused, kept "
+                          f"{r['law_kept']}"))
+    bench.case('references for another joint (controller knee, trajectory hip)',
+               cases.case_reference_for_another_joint,
+               lambda r: (r['idle_state'] == 'DISABLED' and r['enable_refused']
+                          and r['warn_state'] == 'ENABLED' and r['warn_level'] >= 1,
+                          f"autostart waits ({r['idle_state']}), ~/enable refused, enabled "
+                          f"then WARN level {r['warn_level']}: {r['warn_message'][:70]}"))
+    rows = bench.case('bad orthosis_experiment input', cases.case_bad_cli,
+                      lambda r: (True, f'{len(r)} inputs'))
+    bench.rows.pop()
+    for row in rows or []:
+        ok = row['exit_code'] == 2 and row['lines'] == 1 and row['named'] \
+            and not row['started']
+        text = f"exit {row['exit_code']}, {row['lines']} line: {row['message'][:70]}"
+        bench.rows.append({'fault': 'orthosis_experiment ' + row['fault'], 'outcome': text,
+                           'passed': ok, 'data': row})
+        print(f'{"pass" if ok else "FAIL"}  {row["fault"]} -> {text}', flush=True)
     for _ in range(args.repeat):
         seconds = round(rnd.uniform(1.2, 3.0), 3)
         bench.case(f'recorder SIGKILL after {seconds:g} s at 1 kHz',

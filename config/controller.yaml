@@ -72,7 +72,7 @@
     # a reference closer than this to 0 or 2pi/3 is refused [rad]; [0, 0.5] rad
     reference_margin: 0.0
     # a reference stamped further than this from the node's clock is refused (keep it above the trajectory's lead) [s]; (0, 60] s
-    reference_stamp_window: 2.0
+    reference_stamp_window: 5.0
     # enabling needs a valid reference younger than this; while enabled, older gives WARN naming why [s]; (0, 60] s
     reference_timeout: 0.1
     # enable once, when a valid joint state and reference are in; true or false; read at start only

@@ -330,8 +330,11 @@ def case_reference_for_another_joint(env: dict[str, str], workdir: Path) -> dict
         idle = obs.wait_diag(lambda v: int(v.get('rejected.reference_malformed', '0')) > 100,
                              'malformed references counted', after=len(obs.diagnostics),
                              procs=graph.live())
-        refused = obs.enable(True)
+        refused = obs.enable(True)          # refused; an explicit ~/enable ends autostart
         obs.feed_mode = 'knee'
+        obs.wait_diag(lambda v: v.get('ready_to_enable') == 'True', 'ready to enable',
+                      after=len(obs.diagnostics), procs=graph.live())
+        assert obs.enable(True).success
         obs.wait_commands(50, 'non-zero commands once the reference is valid', 30.0,
                           graph.live(), nonzero=True)
         mark = len(obs.diagnostics)
@@ -382,7 +385,10 @@ def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
         bad = obs.set_parameter('gamma_s', 2.5)
         kept = obs.get_parameter('gamma_s')
         good = obs.set_parameter('kp', 12.0)
-        return {'zero_while_stopped': len(stopped) > 200 and not any(stopped),
+        law = obs.set_parameter('law', 'pd')          # while enabled: refused, no jump
+        return {'law_change_refused': not law.successful, 'law_reason': law.reason,
+                'law_kept': obs.get_parameter('law'),
+                'zero_while_stopped': len(stopped) > 200 and not any(stopped),
                 'enable_refused_while_pressed': not refused.success,
                 'refusal': refused.message, 'state_after_release': still,
                 'enabled_after_release': enabled.success,
@@ -390,6 +396,35 @@ def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
                 'old_value_kept': kept, 'valid_parameter_accepted': good.successful}
     finally:
         graph.close()
+
+
+BAD_CLI_INPUTS = (
+    ('--param lamda:=3 (misspelt)', ['--param', 'lamda:=3'], "did you mean 'lambda'"),
+    ('--param lambda:=-5 (out of range)', ['--param', 'lambda:=-5'], 'must lie in'),
+    ('--param sim.lambda:=1 (wrong node)', ['--param', 'sim.lambda:=1'], "'lambda'"),
+    ('--out under a file (unwritable)', ['--out', '{blocker}/run'], 'Not a directory'),
+)
+"""orthosis_experiment inputs refused before any node starts: (label, argv, needle)."""
+
+
+def case_bad_cli(env: dict[str, str], workdir: Path) -> list[dict]:
+    """Run orthosis_experiment on each bad input: exit code, lines, the fault named."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    blocker = workdir / 'a_file'
+    blocker.write_text('')
+    rows = []
+    for label, argv, needle in BAD_CLI_INPUTS:
+        argv = [a.format(blocker=blocker) for a in argv]
+        out = [] if '--out' in argv else ['--out', str(workdir / 'run')]
+        done = subprocess.run(executable('orthosis_experiment') + [
+            '--scenario', 'dummy', '--duration', '1', *out, *argv], env=env,
+            capture_output=True, text=True, timeout=120)
+        lines = done.stderr.strip().splitlines()
+        rows.append({'fault': label, 'exit_code': done.returncode, 'lines': len(lines),
+                     'named': bool(lines) and needle in lines[-1],
+                     'message': lines[-1] if lines else '',
+                     'started': (workdir / 'run' / 'logs').exists()})
+    return rows
 
 
 def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.5) -> dict:
@@ -573,6 +608,8 @@ def test_estop_and_invalid_parameter(ros_env, tmp_path):
     assert r['enabled_after_release'], r
     assert r['parameter_rejected'] and 'gamma_s' in r['parameter_reason'], r
     assert r['old_value_kept'] == 1.5 and r['valid_parameter_accepted'], r
+    assert r['law_change_refused'] and 'not enabled' in r['law_reason'], r
+    assert r['law_kept'] == 'ntsm', r
 
 
 @pytest.mark.ros
@@ -614,3 +651,10 @@ def test_corrupt_bag_gives_one_line_error(crashed_run):
     assert r['exit_code'] != 0 and r['stderr_lines'] == 1, r
     assert r['message'].startswith('orthosis_score:'), r
     assert 'corrupt' in r['message'] or 'truncated' in r['message'], r
+
+
+@pytest.mark.slow
+def test_bad_experiment_input_is_refused_before_anything_starts(ros_env, tmp_path):
+    for row in case_bad_cli(ros_env, tmp_path):
+        assert row['exit_code'] == 2 and row['lines'] == 1 and row['named'], row
+        assert not row['started'], row

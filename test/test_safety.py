@@ -581,8 +581,8 @@ def test_a_reference_step_latches_fault_whatever_its_stamp(stamp_of):
     assert sup.gate(3.0, now) == (0.0, SafetyState.FAULT)
 
 
-@pytest.mark.parametrize('offset,reason', [(-2.5, 'reference_stamp_far'),
-                                           (+2.1, 'reference_stamp_far'),
+@pytest.mark.parametrize('offset,reason', [(-5.5, 'reference_stamp_far'),
+                                           (+5.1, 'reference_stamp_far'),
                                            (-0.002, 'reference_stamp_stale'),
                                            (-0.001, 'reference_stamp_stale')])
 def test_a_reference_stamped_off_the_clock_or_not_advancing_is_refused_and_counted(
@@ -601,10 +601,10 @@ def test_a_reference_stamped_off_the_clock_or_not_advancing_is_refused_and_count
 def test_a_far_future_stamp_is_refused_and_with_another_value_faults():
     sup = enabled_supervisor(theta=1.0, now=0.5)
     now = publisher_then(sup)
-    assert sup.on_reference(1.0, 0.0, 0.0, now + 5.0, now).reason == 'reference_stamp_far'
+    assert sup.on_reference(1.0, 0.0, 0.0, now + 9.0, now).reason == 'reference_stamp_far'
     assert sup.on_reference(1.0, 0.0, 0.0, now + 0.001, now + 0.001) is None
     assert sup.state is SafetyState.ENABLED
-    assert sup.on_reference(1.2, 0.0, 0.0, now + 5.0, now + 0.002) is not None
+    assert sup.on_reference(1.2, 0.0, 0.0, now + 9.0, now + 0.002) is not None
     assert sup.state is SafetyState.FAULT
 
 

@@ -398,6 +398,12 @@ class SafetySupervisor:
         self._events.append(SafetyEvent(level, message))
 
     def _not_ready(self, now: float) -> str | None:
+        """Return why enabling is refused now (the state's and the reference's), or None."""
+        problems = [why for why in (self._state_problem(now), self._reference_problem(now))
+                    if why is not None]
+        return '; '.join(problems) if problems else None
+
+    def _state_problem(self, now: float) -> str | None:
         if self._last_valid_now is None:
             return 'no valid joint state received yet'
         if self._state_rejection is not None:
@@ -406,7 +412,7 @@ class SafetySupervisor:
         if not 0.0 <= age <= self._timeout:
             return (f'no fresh joint state: the last valid one is {age:.4f} s old '
                     f'(state_timeout {self._timeout:g} s)')
-        return self._reference_problem(now)
+        return None
 
     def _reference_problem(self, now: float) -> str | None:
         """Return why the reference in force is not valid and fresh, or None."""

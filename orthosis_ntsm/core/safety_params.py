@@ -38,7 +38,7 @@ SAFETY_PARAMS: tuple[ParamSpec, ...] = (
               low=0.0, high=50.0, low_open=True),
     ParamSpec('reference_margin', 0.0, 'rad',
               'a reference closer than this to 0 or 2pi/3 is refused', low=0.0, high=0.5),
-    ParamSpec('reference_stamp_window', 2.0, 's',
+    ParamSpec('reference_stamp_window', 5.0, 's',
               "a reference stamped further than this from the node's clock is refused "
               "(keep it above the trajectory's lead)", low=0.0, high=60.0, low_open=True),
     ParamSpec('reference_timeout', 0.1, 's',
