@@ -8,8 +8,9 @@ The nodes get exactly the arguments and environment ``orthosis_experiment`` give
 (:func:`orthosis_ntsm.cli.experiment.node_specs`: the scenario's settings, the 100 Hz
 reference, the watchdog timeouts, recorder pacing, tick placement and SCHED_FIFO for the
 loop). Unlike the runner this does not wait for the graph before starting: the simulator
-is given ``autostart:=true`` and, in lock-step, republishes its state after
-``stall_timeout`` until the controller answers. Stop it with Ctrl-C; the recorder closes
+is given ``autostart:=true`` and, in lock-step, steps only once the recorder has reported
+the start (``recorder_lead``), republishing its state meanwhile, so the bag starts with
+the run. Stop it with Ctrl-C; the recorder closes
 its bag on SIGINT.
 """
 
