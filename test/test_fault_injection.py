@@ -318,7 +318,7 @@ def inject(obs: Observer, graph: Graph, label: str, mode: str, count: int,
 
 
 def case_reference_for_another_joint(env: dict[str, str], workdir: Path) -> dict:
-    """References for another joint: autostart waits, ~/enable refuses, enabled says WARN."""
+    """Feed references for another joint: autostart waits, ~/enable refuses, enabled WARNs."""
     graph = Graph(env, workdir)
     obs = graph.obs
     try:
@@ -537,6 +537,7 @@ def case_corrupt_bag(bag: Path, workdir: Path, env: dict[str, str]) -> dict:
 def test_trip_latches_fault_only_when_enabled():
     sup = SafetySupervisor({'autostart': True})
     assert not sup.trip(STATE_STALLED, 'no data')          # DISABLED: nothing to fault
+    sup.on_reference(0.75, 0.0, 0.0, 1.0, 1.0)
     sup.on_joint_state(['knee'], [0.7], [0.0], [0.0], 1.0, 1.0)
     assert sup.state is SafetyState.ENABLED
     assert sup.trip(STATE_STALLED, 'no joint state for 0.031 s')
