@@ -25,6 +25,10 @@ class BagError(OrthosisError):
     """A bag is unreadable, corrupt, truncated or lacks what is asked of it."""
 
 
+class SpecError(OrthosisError, ValueError):
+    """A sweep or tuning spec is unreadable, or names something that does not exist."""
+
+
 def one_line(exc: BaseException) -> str:
     """
     Return ``exc`` as one line: a YAML error as its problem and place, others joined.

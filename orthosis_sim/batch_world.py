@@ -1,0 +1,156 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Human torque scripts and sensors of many runs at once, bit-identical to the scalar ones.
+
+Seeded noise is drawn by the scalar objects themselves (the same generators, in the same
+order), so a run's noise does not depend on which batch it is in.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import Sequence
+
+import numpy as np
+
+from orthosis_sim.human import HumanTorque
+from orthosis_sim.scenario import Scenario
+from orthosis_sim.sensor import quantize, window_velocity
+
+
+def raised_cosine_envelopes(t: float, start: np.ndarray, end: np.ndarray,
+                            ramp: np.ndarray) -> np.ndarray:
+    """Return ``human.raised_cosine_envelope`` of time ``t`` for arrays of windows."""
+    safe = np.where(ramp > 0.0, ramp, 1.0)
+    rise = 0.5 - 0.5 * np.cos(math.pi * (t - start) / safe)
+    fall = 0.5 - 0.5 * np.cos(math.pi * (end - t) / safe)
+    env = np.where(t > end - ramp, fall, 1.0)
+    env = np.where(t < start + ramp, rise, env)
+    env = np.where(ramp <= 0.0, 1.0, env)
+    return np.where((t <= start) | (t >= end), 0.0, env)
+
+
+def exact_tanh(x: np.ndarray) -> np.ndarray:
+    """Return math.tanh of each entry (numpy's SIMD tanh may differ by an ulp)."""
+    return np.fromiter(map(math.tanh, x.tolist()), dtype=float, count=len(x))
+
+
+class HumanArrays:
+    """
+    ``HumanTorque.torque`` summed to tau_k + tau_d, for one script per run.
+
+    Windows are padded to the longest list with windows that never open; the noise of
+    each run is taken from its own script, period by period, up front.
+    """
+
+    def __init__(self, humans: Sequence[HumanTorque], times: np.ndarray) -> None:
+        runs = len(humans)
+        width = max((len(h.windows) for h in humans), default=0)
+        self.width = width
+        shape = (width, runs)
+        self.start = np.full(shape, math.inf)
+        self.end = np.full(shape, -math.inf)
+        self.ramp = np.zeros(shape)
+        self.scale = np.zeros(shape)
+        self.on_k = np.zeros(shape, dtype=bool)
+        for r, human in enumerate(humans):
+            for w, window in enumerate(human.windows):
+                self.start[w, r], self.end[w, r] = window.start, window.end
+                self.ramp[w, r] = window.ramp
+                self.scale[w, r] = window.sign * window.magnitude
+                self.on_k[w, r] = window.channel == 'tau_k'
+        self.velocity_scale = np.array([h.velocity_scale for h in humans])
+        self.torque_scale = np.array([h.torque_scale for h in humans])
+        self.on_actuator = np.array([h.relative_to == 'actuator' for h in humans], dtype=bool)
+        self.constant = np.array([h.constant for h in humans])
+        self.amplitude = np.array([h.amplitude for h in humans])
+        self.omega = np.array([2.0 * math.pi * h.frequency for h in humans])
+        self.phase = np.array([h.phase for h in humans])
+        self.any_wave = bool((self.amplitude != 0.0).any())
+        noisy = [r for r, h in enumerate(humans) if h.noise_std != 0.0]
+        self.noise = None
+        if noisy:
+            self.noise = np.zeros((len(times), runs))
+            for r in noisy:
+                self.noise[:, r] = [humans[r].noise(float(t)) for t in times]
+
+    def torque(self, k: int, t: float, theta_dot: np.ndarray,
+               tau_a: np.ndarray) -> np.ndarray:
+        """Return tau_k + tau_d [N m] at period ``k`` (time ``t``), ``tau_a`` held before."""
+        runs = len(theta_dot)
+        tau_k = np.zeros(runs)
+        tau_d = np.zeros(runs)
+        for w in range(self.width):
+            active = (self.start[w] < t) & (t < self.end[w])
+            idx = np.flatnonzero(active)
+            if not len(idx):
+                continue
+            env = raised_cosine_envelopes(t, self.start[w, idx], self.end[w, idx],
+                                          self.ramp[w, idx])
+            on_actuator = self.on_actuator[idx]
+            direction = exact_tanh(np.where(on_actuator, tau_a[idx] / self.torque_scale[idx],
+                                            theta_dot[idx] / self.velocity_scale[idx]))
+            value = self.scale[w, idx] * env * direction
+            on_k = self.on_k[w, idx]
+            tau_k[idx] = np.where(on_k, tau_k[idx] + value, tau_k[idx])
+            tau_d[idx] = np.where(on_k, tau_d[idx], tau_d[idx] + value)
+        tau_d = tau_d + self.constant
+        if self.any_wave:
+            wave = self.amplitude * np.sin(self.omega * t + self.phase)
+            tau_d = np.where(self.amplitude != 0.0, tau_d + wave, tau_d)
+        if self.noise is not None:
+            tau_d = tau_d + self.noise[k]
+        return tau_k + tau_d
+
+
+class SensorArrays:
+    """
+    ``sensor.Sensor.read`` for one sensor per run: encoder, jitter, the drive's velocity.
+
+    Runs that share a resolution are quantised, and runs that share a velocity window
+    differenced, by the sensor module's own functions on their sub-array.
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario], steps: int) -> None:
+        configs = [s.encoder for s in scenarios]
+        runs = len(configs)
+        self.period = float(scenarios[0].control_period) if scenarios else 1.0
+        self.ideal = np.array([c.ideal for c in configs], dtype=bool)
+        self.has_velocity = np.array([c.ideal or c.driver_velocity != 'none'
+                                      for c in configs], dtype=bool)
+        self.resolutions: dict[float, np.ndarray] = {}
+        self.windows: dict[int, np.ndarray] = {}
+        for r, (c, s) in enumerate(zip(configs, scenarios)):
+            if c.ideal:
+                continue
+            self.resolutions.setdefault(c.resolution(s.orthosis.gear_ratio), []).append(r)
+            if c.driver_velocity == 'difference':
+                self.windows.setdefault(c.velocity_window, []).append(r)
+        self.resolutions = {k: np.array(v) for k, v in self.resolutions.items()}
+        self.windows = {k: np.array(v) for k, v in self.windows.items()}
+        self.history: dict[int, list[np.ndarray]] = {k: [] for k in self.windows}
+        self.noise = None
+        if any(c.noise_std and not c.ideal for c in configs):
+            self.noise = np.zeros((steps + 1, runs))
+            for r, c in enumerate(configs):
+                if c.noise_std and not c.ideal:
+                    rng = random.Random(c.seed)
+                    std = c.noise_std
+                    self.noise[:, r] = [rng.gauss(0.0, std) for _ in range(steps + 1)]
+
+    def read(self, k: int, theta: np.ndarray,
+             theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (position, velocity) of read ``k``; NaN velocity where the drive has none."""
+        jittered = theta if self.noise is None else theta + self.noise[k]
+        position = theta.copy()
+        for resolution, idx in self.resolutions.items():
+            position[idx] = quantize(jittered[idx], resolution)
+        velocity = np.where(self.has_velocity, theta_dot, np.nan)
+        for window, idx in self.windows.items():
+            history = self.history[window]
+            history.append(position[idx])
+            del history[:-(window + 1)]
+            velocity[idx] = window_velocity(history, self.period)
+        return position, velocity
