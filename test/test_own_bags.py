@@ -61,9 +61,10 @@ def test_each_message_is_logged_at_its_own_receive_time(run_dir):
         assert np.all(np.diff(s.log_time) >= 0), topic          # monotonic per topic
     commands = series['current_command'].log_time
     # Batch log times (10 ms batches) gave 98 distinct values for 3001 commands. On sim
-    # time a log time is the newest /clock received before the message, 1 ms apart, and
-    # /clock sometimes arrives after the command it caused: 2008 of 3001 in a loaded run.
-    assert len(np.unique(commands)) >= 0.5 * len(commands)
+    # time a log time is the newest /clock received before the message, and /clock
+    # arrives late under load: 2008 and 1154 of 3001 in two runs at load average 9-10.
+    # The count depends on the load; the mapping itself is tested in test_log_time.py.
+    assert len(np.unique(commands)) >= 0.2 * len(commands)
 
 
 def test_replay_with_the_runs_gains_reproduces_the_commands_stamp_by_stamp(run_dir):

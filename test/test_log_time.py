@@ -1,0 +1,32 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""Per-message log times: wall receive times, or sim time through the /clock received."""
+
+import struct
+
+from orthosis_ntsm.bag.log_time import clock_sim_ns, ReceiveClock
+
+
+def test_wall_clock_logs_each_receive_time_never_going_back():
+    clock = ReceiveClock(sim_time=False)
+    assert [clock.log_ns('a', t) for t in (10, 12, 11, 15)] == [10, 12, 12, 15]
+    assert clock.log_ns('b', 11) == 11                 # monotonic per topic, not overall
+
+
+def test_sim_time_takes_the_newest_clock_received_before_the_message():
+    clock = ReceiveClock(sim_time=True)
+    assert clock.log_ns('js', 5, lambda: 7) == 7      # before any /clock: the node's clock
+    clock.on_clock(100, 1_000)
+    clock.on_clock(200, 1_001)
+    clock.on_clock(300, 1_002)
+    # Received between the second and the third /clock: the second's sim time, even when
+    # the recorder takes the message after the third.
+    assert [clock.log_ns('cmd', t) for t in (150, 250, 299, 300, 999)] == [
+        1_000, 1_001, 1_001, 1_002, 1_002]
+    assert clock.log_ns('cmd', 120) == 1_002           # never back within a topic
+
+
+def test_clock_message_decodes_both_byte_orders():
+    little = b'\x00\x01\x00\x00' + struct.pack('<iI', 3, 250)
+    big = b'\x00\x00\x00\x00' + struct.pack('>iI', 3, 250)
+    assert clock_sim_ns(little) == clock_sim_ns(big) == 3_000_000_250
