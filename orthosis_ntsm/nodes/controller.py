@@ -172,7 +172,8 @@ class ControllerNode(Node):
         self._stall_timer = self.create_timer(
             STALL_CHECK_PERIOD, self._on_stall_check, clock=self._steady)
         clock = 'lock-step (sim time)' if self._lockstep else 'real time'
-        autostart = ' (autostart on the first valid joint state and reference)' if values['autostart'] else ''
+        autostart = (' (autostart on the first valid joint state and reference)'
+                     if values['autostart'] else '')
         self.get_logger().info(
             f"law {values['law']} at {values['rate_hz']:g} Hz on joint "
             f"{values['joint_name']!r}, {clock}, output {self._supervisor.state.value}"
