@@ -1,0 +1,62 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""``orthosis_tune SPEC.yaml --out DIR``: robust tuning of one law's gains (CMA-ES)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Sequence
+
+from orthosis_ntsm.analysis.sweep import engine
+from orthosis_ntsm.analysis.sweep_spec import load_spec
+from orthosis_ntsm.analysis.tune import tune, TUNE_KEYS, tune_spec
+from orthosis_ntsm.analysis.tune_report import write_gains, write_report
+from orthosis_ntsm.cli.common import print_json, run_tool
+from orthosis_ntsm.cli.sweep import add_run_arguments, parse_run_arguments
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser."""
+    parser = argparse.ArgumentParser(
+        prog='orthosis_tune',
+        description='Tune one law\'s gains over the plants of a sweep spec with CMA-ES; '
+                    'write DIR/gains.yaml (for --params-file), DIR/report.md and '
+                    'DIR/result.json (every figure), print {law, gains, cost, baseline_cost}.')
+    add_run_arguments(parser, 'sweep spec with one law and a budget; see doc/sweeps.md')
+    return parser
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = parse_run_arguments(build_parser(), argv)
+    spec = tune_spec(load_spec(args.spec, TUNE_KEYS))
+    workers = args.workers
+    from tqdm import tqdm
+    with engine(workers, args.scheduler) as submit_all, \
+            tqdm(total=spec.budget, unit='gain set', file=sys.stderr, disable=None,
+                 desc='tune') as bar:
+        result = tune(spec, submit_all, workers, bar.update)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_gains(args.out / 'gains.yaml', result, str(args.spec))
+    (args.out / 'result.json').write_text(json.dumps(result, indent=2), encoding='utf-8')
+    report = write_report(args.out, result, str(args.spec))
+    summary = {'law': result['law'], 'gains': result['gains'], 'cost': result['cost'],
+               'baseline_cost': result['baseline_cost']}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f'{result["law"]}: cost {result["cost"]:.4g} (paper gains '
+              f'{result["baseline_cost"]:.4g}); held out {result["held_out"]["tuned"]["cost"]:.4g}'
+              f' (paper {result["held_out"]["paper"]["cost"]:.4g}); {args.out / "gains.yaml"}, '
+              f'{report}')
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point."""
+    return run_tool(_main, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
