@@ -5,7 +5,7 @@
   ros__parameters:
     # publishing rate [Hz]; [1, 10000] Hz
     rate_hz: 1000.0
-    # sinusoid (paper); multisine: harmonics 1, 2, 3, 5, 8, 13 of frequency with amplitudes ~1/k, peak = amplitude (identification); one of sinusoid, multisine
+    # sinusoid (paper); multisine: harmonics 1, 2, 3, 5, 8 of frequency with amplitudes ~1/k, peak = amplitude (identification); one of sinusoid, multisine
     profile: 'sinusoid'
     # mean knee angle (paper: pi/4) [rad]; [0, 2.0944] rad
     mean: 0.7853981633974483

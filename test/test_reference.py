@@ -69,9 +69,9 @@ def test_multisine_stays_in_its_band_below_the_speed_limit_with_consistent_deriv
     assert np.max(np.abs(samples[:, 1])) == pytest.approx(ref.peak_speed, rel=1e-3)
     assert ref.peak_speed < MAX_REFERENCE_SPEED
     assert_derivatives_consistent(ref, (0.5, 3.3, 17.0))
-    # Rich: six harmonics, so the speed takes many values at one angle.
+    # Rich: five harmonics, so the speed takes many values at one angle.
     spectrum = np.abs(np.fft.rfft(samples[5000:5000 + 6283 * 4, 0] - 1.0))
-    assert np.count_nonzero(spectrum > 0.05 * spectrum.max()) >= 6
+    assert np.count_nonzero(spectrum > 0.05 * spectrum.max()) >= 5
 
 
 def test_multisine_refuses_a_peak_speed_over_the_limit_and_a_bad_profile():
@@ -86,3 +86,22 @@ def test_multisine_refuses_a_peak_speed_over_the_limit_and_a_bad_profile():
     with pytest.raises(ParameterError, match='profile'):
         make_reference({'profile': 'chirp'})
     assert isinstance(make_reference({}), SinusoidReference)
+
+
+def test_the_identification_multisine_passes_the_reference_guard_as_the_runner_sends_it():
+    # Lock-step runner: setpoints every 10 ms, published 0.1 s ahead of the clock, arriving
+    # one control period apart; the guard carries both to the clock by their Taylor terms.
+    from orthosis_ntsm.core.reference import make_reference
+    from orthosis_ntsm.core.safety_reference import check_reference_step, Seen
+    from orthosis_sim.scenario import load_scenario
+
+    ref = make_reference(load_scenario('identification').reference)
+    lead, step, period = 0.1, 0.01, 1e-3
+    previous = None
+    for now in np.arange(0.0, 30.0, step):
+        stamp = now + lead
+        seen = Seen(stamp, ref.sample(stamp), now)
+        if previous is not None:
+            previous = previous._replace(now=now - period)
+            assert check_reference_step(seen, previous, 2.0, period) is None, now
+        previous = seen

@@ -1,6 +1,6 @@
 # Excitation for identifying eq. (3) (orthosis_identify): the dummy, no effort windows,
-# a multisine (harmonics 1, 2, 3, 5, 8, 13 rad/s) over most of the range of motion, fading
-# in from rest over 2 s, its peak speed (1.29 rad/s) under the controller's 2 rad/s
+# a multisine (harmonics 1, 2, 3, 5, 8 of 0.8 rad/s) over most of the range of motion,
+# fading in from rest over 2 s, its peak speed (1.07 rad/s) under the controller's 2 rad/s
 # reference limit.
 name: identification
 description: Multisine excitation of the dummy for identifying eq. (3), no effort windows.
@@ -16,7 +16,7 @@ reference:
   profile: multisine
   mean: 1.0
   amplitude: 0.7
-  frequency: 1.0
+  frequency: 0.8
   smooth_start: 2.0
 human: {}
 encoder:

@@ -165,7 +165,7 @@ PROFILES: tuple[str, ...] = ('sinusoid', 'multisine')
 TRAJECTORY_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('rate_hz', 1000.0, 'Hz', 'publishing rate', low=1.0, high=10000.0),
     ParamSpec('profile', 'sinusoid', '',
-              'sinusoid (paper); multisine: harmonics 1, 2, 3, 5, 8, 13 of frequency with '
+              'sinusoid (paper); multisine: harmonics 1, 2, 3, 5, 8 of frequency with '
               'amplitudes ~1/k, peak = amplitude (identification)', choices=PROFILES),
     ParamSpec('mean', math.pi / 4.0, 'rad', 'mean knee angle (paper: pi/4)',
               low=RANGE_OF_MOTION[0], high=RANGE_OF_MOTION[1]),

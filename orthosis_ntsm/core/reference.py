@@ -21,8 +21,14 @@ MAX_REFERENCE_SPEED = float(next(spec.default for spec in SAFETY_PARAMS
                                  if spec.name == 'max_reference_velocity'))
 """The controller's default limit on the reference speed [rad/s]; a faster multisine is refused."""
 
-MULTISINE_HARMONICS: tuple[int, ...] = (1, 2, 3, 5, 8, 13)
-"""Harmonics k of the base frequency in the multisine; amplitudes ~1/k (equal speeds)."""
+MULTISINE_HARMONICS: tuple[int, ...] = (1, 2, 3, 5, 8)
+"""
+Harmonics k of the base frequency in the multisine; amplitudes ~1/k (equal speeds).
+
+Up to 8: a 13th harmonic raises the jerk so far that two setpoints published 10 ms apart
+and 0.1 s ahead (the lock-step runner's rate and lead) differ by more than the controller's
+reference guard allows per period when carried to the clock by their Taylor terms.
+"""
 
 
 def _smoothstep(t: float, duration: float) -> tuple[float, float, float]:
