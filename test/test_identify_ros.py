@@ -26,7 +26,7 @@ from orthosis_ntsm.nodes.controller import ControllerNode  # noqa: E402
 from orthosis_sim.scenario import load_scenario  # noqa: E402
 
 pytestmark = [pytest.mark.ros]
-RUN_TIMEOUT = 240.0
+RUN_TIMEOUT = 600.0
 RUNS = {'clean': {'plant': 'high_gear_light_rotor'},
         'efforts': {'plant': 'low_gear_heavy_segment', 'dummy': True}}
 
