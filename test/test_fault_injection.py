@@ -13,6 +13,7 @@ longer and more often.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -25,6 +26,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Iterator
 
 import numpy as np
 import pytest
@@ -330,8 +332,11 @@ def case_reference_for_another_joint(env: dict[str, str], workdir: Path) -> dict
         idle = obs.wait_diag(lambda v: int(v.get('rejected.reference_malformed', '0')) > 100,
                              'malformed references counted', after=len(obs.diagnostics),
                              procs=graph.live())
-        refused = obs.enable(True)
+        refused = obs.enable(True)          # refused; an explicit ~/enable ends autostart
         obs.feed_mode = 'knee'
+        obs.wait_diag(lambda v: v.get('ready_to_enable') == 'True', 'ready to enable',
+                      after=len(obs.diagnostics), procs=graph.live())
+        assert obs.enable(True).success
         obs.wait_commands(50, 'non-zero commands once the reference is valid', 30.0,
                           graph.live(), nonzero=True)
         mark = len(obs.diagnostics)
@@ -350,17 +355,26 @@ def case_reference_for_another_joint(env: dict[str, str], workdir: Path) -> dict
         graph.close()
 
 
+@contextlib.contextmanager
+def enabled_controller(env: dict[str, str], workdir: Path, **params) -> Iterator[Graph]:
+    """Yield a graph whose real-time controller (autostart) is fed and commanding."""
+    graph = Graph(env, workdir)
+    try:
+        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
+                                        'state_timeout': 0.1, **params})
+        graph.obs.start_feeding('knee')
+        graph.obs.wait_commands(50, 'non-zero commands', 30.0, graph.live(), nonzero=True)
+        yield graph
+    finally:
+        graph.close()
+
+
 def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
     """E-stop pressed and released, then an invalid parameter set through the service."""
     from std_msgs.msg import Bool
 
-    graph = Graph(env, workdir)
-    obs = graph.obs
-    try:
-        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
-                                        'state_timeout': 0.1})
-        obs.start_feeding('knee')
-        obs.wait_commands(50, 'non-zero commands', 30.0, graph.live(), nonzero=True)
+    with enabled_controller(env, workdir) as graph:
+        obs = graph.obs
         mark = len(obs.diagnostics)
         first_output = len(obs.outputs)
         obs.estop_pub.publish(Bool(data=True))
@@ -382,14 +396,59 @@ def case_estop_and_parameter(env: dict[str, str], workdir: Path) -> dict:
         bad = obs.set_parameter('gamma_s', 2.5)
         kept = obs.get_parameter('gamma_s')
         good = obs.set_parameter('kp', 12.0)
-        return {'zero_while_stopped': len(stopped) > 200 and not any(stopped),
+        law = obs.set_parameter('law', 'pd')          # while enabled: refused, no jump
+        return {'law_change_refused': not law.successful, 'law_reason': law.reason,
+                'law_kept': obs.get_parameter('law'),
+                'zero_while_stopped': len(stopped) > 200 and not any(stopped),
                 'enable_refused_while_pressed': not refused.success,
                 'refusal': refused.message, 'state_after_release': still,
                 'enabled_after_release': enabled.success,
                 'parameter_rejected': not bad.successful, 'parameter_reason': bad.reason,
                 'old_value_kept': kept, 'valid_parameter_accepted': good.successful}
-    finally:
-        graph.close()
+
+
+def case_use_sim_time_at_run_time(env: dict[str, str], workdir: Path) -> dict:
+    """Set use_sim_time:=true on a running real-time controller through the service."""
+    # A loaded observer delivers late; the stamp window is not what this case judges.
+    with enabled_controller(env, workdir, reference_stamp_window=30.0) as graph:
+        obs = graph.obs
+        result = obs.set_parameter('use_sim_time', True)
+        kept = obs.get_parameter('use_sim_time')
+        start = time.monotonic()
+        obs.wait_commands(200, 'commands after the attempt', 10.0, graph.live())
+        took = time.monotonic() - start
+        return {'refused': not result.successful, 'reason': result.reason, 'kept': kept,
+                'commands_per_s': 200 / took, 'state': obs.last_diag().get('state'),
+                'fault': obs.last_diag().get('last_fault_reason')}
+
+
+BAD_CLI_INPUTS = (
+    ('--param lamda:=3 (misspelt)', ['--param', 'lamda:=3'], "did you mean 'lambda'"),
+    ('--param lambda:=-5 (out of range)', ['--param', 'lambda:=-5'], 'must lie in'),
+    ('--param sim.lambda:=1 (wrong node)', ['--param', 'sim.lambda:=1'], "'lambda'"),
+    ('--out under a file (unwritable)', ['--out', '{blocker}/run'], 'Not a directory'),
+)
+"""orthosis_experiment inputs refused before any node starts: (label, argv, needle)."""
+
+
+def case_bad_cli(env: dict[str, str], workdir: Path) -> list[dict]:
+    """Run orthosis_experiment on each bad input: exit code, lines, the fault named."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    blocker = workdir / 'a_file'
+    blocker.write_text('')
+    rows = []
+    for label, argv, needle in BAD_CLI_INPUTS:
+        argv = [a.format(blocker=blocker) for a in argv]
+        out = [] if '--out' in argv else ['--out', str(workdir / 'run')]
+        done = subprocess.run(executable('orthosis_experiment') + [
+            '--scenario', 'dummy', '--duration', '1', *out, *argv], env=env,
+            capture_output=True, text=True, timeout=120)
+        lines = done.stderr.strip().splitlines()
+        rows.append({'fault': label, 'exit_code': done.returncode, 'lines': len(lines),
+                     'named': bool(lines) and needle in lines[-1],
+                     'message': lines[-1] if lines else '',
+                     'started': (workdir / 'run' / 'logs').exists()})
+    return rows
 
 
 def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.5) -> dict:
@@ -502,6 +561,7 @@ def case_corrupt_bag(bag: Path, workdir: Path, env: dict[str, str]) -> dict:
 def test_trip_latches_fault_only_when_enabled():
     sup = SafetySupervisor({'autostart': True})
     assert not sup.trip(STATE_STALLED, 'no data')          # DISABLED: nothing to fault
+    sup.on_reference(0.75, 0.0, 0.0, 1.0, 1.0)
     sup.on_joint_state(['knee'], [0.7], [0.0], [0.0], 1.0, 1.0)
     assert sup.state is SafetyState.ENABLED
     assert sup.trip(STATE_STALLED, 'no joint state for 0.031 s')
@@ -573,6 +633,18 @@ def test_estop_and_invalid_parameter(ros_env, tmp_path):
     assert r['enabled_after_release'], r
     assert r['parameter_rejected'] and 'gamma_s' in r['parameter_reason'], r
     assert r['old_value_kept'] == 1.5 and r['valid_parameter_accepted'], r
+    assert r['law_change_refused'] and 'not enabled' in r['law_reason'], r
+    assert r['law_kept'] == 'ntsm', r
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_use_sim_time_refused_at_run_time(ros_env, tmp_path):
+    r = case_use_sim_time_at_run_time(ros_env, tmp_path)
+    assert r['refused'] and 'use_sim_time' in r['reason'] and r['kept'] is False, r
+    # Frozen ticks would send no command at all; a loaded machine may still fault the output
+    # (stale_state), which then goes on at 0 A on the wall clock.
+    assert r['commands_per_s'] > 20, r
 
 
 @pytest.mark.ros
@@ -614,3 +686,10 @@ def test_corrupt_bag_gives_one_line_error(crashed_run):
     assert r['exit_code'] != 0 and r['stderr_lines'] == 1, r
     assert r['message'].startswith('orthosis_score:'), r
     assert 'corrupt' in r['message'] or 'truncated' in r['message'], r
+
+
+@pytest.mark.slow
+def test_bad_experiment_input_is_refused_before_anything_starts(ros_env, tmp_path):
+    for row in case_bad_cli(ros_env, tmp_path):
+        assert row['exit_code'] == 2 and row['lines'] == 1 and row['named'], row
+        assert not row['started'], row
