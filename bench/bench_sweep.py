@@ -50,9 +50,10 @@ def cpu_seconds() -> float:
 
 
 def speed(runs_wanted: int, baseline_calls: int, workers: int, out: Path) -> dict:
-    """Time the robustness sweep (its first ``runs_wanted`` runs) and the baseline."""
+    """Time ``runs_wanted`` runs spread over the robustness sweep, and the baseline."""
     spec = load_spec(SWEEPS / 'robustness.yaml')
-    runs = build_runs(spec)[:runs_wanted]
+    every = build_runs(spec)
+    runs = every[::max(1, len(every) // runs_wanted)][:runs_wanted]
     sample = random.Random(1).sample(range(len(runs)), min(baseline_calls, len(runs)))
     start, cpu = time.perf_counter(), cpu_seconds()
     for i in sample:
