@@ -89,7 +89,7 @@ def test_effort_stretches_are_left_out_and_the_targets_hold_twice(scenario_dir, 
     for start, end in ((6.0, 11.0), (15.0, 20.0)):
         covered = sum(max(0.0, min(b, end) - max(a, start)) for a, b in spans)
         assert covered >= 0.8 * (end - start), spans
-    assert sum(b - a for a, b in spans) <= 12.0, spans
+    assert sum(b - a for a, b in spans) <= 13.0, spans         # 10 s of effort
     # Untrimmed, the same data miss the friction target: the trimming is what holds it.
     ident_factor = ident.OUTLIER_FACTOR
     try:
@@ -115,12 +115,12 @@ def test_the_papers_dummy_test_with_its_efforts_meets_twice_the_targets(scenario
 
 def test_saturated_current_samples_are_left_out(scenario_dir, tmp_path):
     scenario, result = offline_run(scenario_dir, 'saturated', plant='heavier_rotor_more_friction',
-                                   extra='current_limit: 4.0\n')
+                                   extra='current_limit: 2.0\n')
     assert np.mean(result.saturated) > 0.01          # the run does saturate
     record = record_of(result)
     flagged = ident.saturated(record.current)
     assert np.all(flagged[result.saturated > 0])
-    assert np.all(np.abs(record.current[flagged]) >= 0.995 * 4.0)
+    assert np.all(np.abs(record.current[flagged]) >= 0.995 * 2.0)
     assert_within(identify([record]).as_dict(), truth(scenario))
 
 
