@@ -9,7 +9,7 @@ import sys
 from typing import Sequence
 
 from orthosis_ntsm.core.bounds import finite_time_bounds
-from orthosis_ntsm.cli.common import add_gain_argument, print_json, run_tool
+from orthosis_ntsm.cli.common import add_gain_argument, entry_point, print_json
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,9 +36,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':

@@ -59,3 +59,11 @@ def run_tool(main: Callable[[Sequence[str] | None], int],
     except (OrthosisError, OSError) as exc:
         print(f'{prog}: error: {one_line(exc)}', file=sys.stderr)
         return 2
+
+
+def entry_point(body: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
+    """Return a tool's console-script ``main``: ``body`` run by :func:`run_tool`."""
+    def main(argv: Sequence[str] | None = None) -> int:
+        return run_tool(body, argv)
+    main.__doc__ = 'Entry point: bad input is one line on stderr and exit code 2.'
+    return main

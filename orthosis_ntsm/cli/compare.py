@@ -21,7 +21,7 @@ import subprocess
 import sys
 from typing import Sequence
 
-from orthosis_ntsm.cli.common import print_json, run_tool
+from orthosis_ntsm.cli.common import entry_point, print_json
 from orthosis_ntsm.core.params import LAWS as ALL_LAWS
 from orthosis_ntsm.errors import OrthosisError
 
@@ -105,9 +105,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':

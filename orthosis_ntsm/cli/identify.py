@@ -15,7 +15,7 @@ import argparse
 import math
 from typing import Any, Sequence
 
-from orthosis_ntsm.cli.common import print_json, run_tool
+from orthosis_ntsm.cli.common import entry_point, print_json
 from orthosis_ntsm.core.topics import DEFAULT_JOINT
 from orthosis_ntsm.errors import OrthosisError
 
@@ -141,9 +141,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':

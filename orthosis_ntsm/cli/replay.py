@@ -21,7 +21,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from orthosis_ntsm.cli.common import add_gain_argument, print_json, run_tool
+from orthosis_ntsm.cli.common import add_gain_argument, entry_point, print_json
 from orthosis_ntsm.errors import OrthosisError, ScenarioError
 from orthosis_ntsm.core.metrics import chattering, max_abs, rms
 from orthosis_ntsm.core.params import CONTROLLER_PARAMS, LAWS
@@ -249,9 +249,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':

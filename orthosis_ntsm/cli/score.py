@@ -8,7 +8,7 @@ import argparse
 import sys
 from typing import Any, Sequence
 
-from orthosis_ntsm.cli.common import add_gain_argument, print_json, run_tool
+from orthosis_ntsm.cli.common import add_gain_argument, entry_point, print_json
 from orthosis_ntsm.core.topics import DEFAULT_JOINT
 
 SUMMARY = (('max_error', 'Max |e| [rad]'), ('rms_error', 'RMS e [rad]'),
@@ -77,9 +77,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':

@@ -9,7 +9,7 @@ from pathlib import Path
 import sys
 from typing import Sequence
 
-from orthosis_ntsm.cli.common import add_gain_argument, print_json, run_tool
+from orthosis_ntsm.cli.common import add_gain_argument, entry_point, print_json
 from orthosis_sim.closed_loop import SimResult, simulate
 from orthosis_ntsm.core.params import LAWS
 from orthosis_ntsm.analysis.report import run_figures
@@ -89,9 +89,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':

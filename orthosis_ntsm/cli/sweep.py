@@ -12,7 +12,7 @@ from typing import Sequence
 from orthosis_ntsm.analysis.sweep import default_workers, run_sweep
 from orthosis_ntsm.analysis.sweep_report import read_results, write_report
 from orthosis_ntsm.analysis.sweep_spec import build_runs, load_spec
-from orthosis_ntsm.cli.common import print_json, run_tool
+from orthosis_ntsm.cli.common import entry_point, print_json
 
 
 def add_run_arguments(parser: argparse.ArgumentParser, spec_help: str) -> None:
@@ -69,9 +69,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':

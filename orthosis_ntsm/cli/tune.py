@@ -13,7 +13,7 @@ from orthosis_ntsm.analysis.sweep import engine
 from orthosis_ntsm.analysis.sweep_spec import load_spec
 from orthosis_ntsm.analysis.tune import tune, TUNE_KEYS, tune_spec
 from orthosis_ntsm.analysis.tune_report import write_gains, write_report
-from orthosis_ntsm.cli.common import print_json, run_tool
+from orthosis_ntsm.cli.common import entry_point, print_json
 from orthosis_ntsm.cli.sweep import add_run_arguments, parse_run_arguments
 
 
@@ -53,9 +53,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point."""
-    return run_tool(_main, argv)
+main = entry_point(_main)
 
 
 if __name__ == '__main__':
