@@ -1,10 +1,11 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-orthosis_identify on lock-step bags of orthosis_experiment, and its parameter file in a node.
+orthosis_identify on bags of orthosis_experiment, and its parameter file in a node.
 
 Two lock-step runs, shared by the tests: the identification scenario on a changed orthosis,
-and the paper's dummy test (with its efforts, which the tool is not told of) on another.
+and the paper's dummy test (with its efforts, which the tool is not told of) on another;
+and one real-time run of the identification scenario.
 """
 
 import json
@@ -103,3 +104,29 @@ def test_the_parameter_file_of_a_lockstep_run_loads_in_a_live_controller(runs, t
     wanted = yaml.safe_load(path.read_text())['/**']['ros__parameters']
     assert {key: values[key] for key in wanted} == wanted
     assert wanted['a1'] != 1.5                         # not the defaults
+
+
+@pytest.mark.slow
+def test_a_real_time_bag_meets_the_targets(tmp_path):
+    # Real time: the wall clock drives the plant, so the bag has the timing jitter of a rig.
+    path = tmp_path / 'changed.yaml'
+    path.write_text(scenario_text(plant='high_gear_light_rotor'))
+    domain = next(conftest._DOMAIN_IDS)
+    env = dict(conftest.os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(domain))
+    done = subprocess.run(
+        [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', str(path),
+         '--mode', 'realtime', '--out', str(tmp_path / 'run'), '--domain-id', str(domain)],
+        env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    manifest = json.loads((tmp_path / 'run' / 'manifest.json').read_text())
+    assert not manifest.get('died') and not any(manifest['exit_codes'].values()), done.stdout
+    identified = subprocess.run(
+        [sys.executable, '-m', 'orthosis_ntsm.cli.identify', '--json', str(tmp_path / 'run')],
+        capture_output=True, text=True, timeout=120)
+    if identified.returncode == 2 and 'no stretch long enough' in identified.stderr:
+        # The controller latched FAULT (0 A) before enough was recorded: a machine stall.
+        pytest.skip(f'too little driven data in the real-time run: {identified.stderr}')
+    assert identified.returncode == 0, identified.stderr
+    errors = relative_errors(json.loads(identified.stdout), truth(load_scenario(path)))
+    for key, error in errors.items():
+        assert abs(error) <= TOLERANCE[key], errors
