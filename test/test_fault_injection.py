@@ -161,6 +161,31 @@ def zero_after(commands: list[tuple[int, float]], since_ns: int) -> int | None:
     return after[first][0]
 
 
+def wait_running(graph: Graph, count: int) -> None:
+    """
+    Wait for ``count`` non-zero commands of the running loop.
+
+    In real time a start-up gap in the joint states can trip the 30 ms watchdog just after
+    ~/enable (a known limit of nodes started together); that is not what the kill cases
+    judge, so after such a FAULT (stale_state) the loop is enabled once more.
+    """
+    obs = graph.obs
+    try:
+        obs.wait_commands(count, 'non-zero commands of the running loop', 30.0,
+                          graph.live(), nonzero=True)
+        return
+    except AssertionError:
+        diag = obs.last_diag()
+        if (diag.get('state'), diag.get('last_fault_reason')) != ('FAULT', 'stale_state'):
+            raise
+    obs.wait_diag(lambda v: v.get('ready_to_enable') == 'True', 'ready to enable again',
+                  after=len(obs.diagnostics), timeout=30.0, procs=graph.live())
+    response = obs.enable(True)
+    assert response.success, response.message
+    obs.wait_commands(count, 'non-zero commands of the running loop', 60.0, graph.live(),
+                      nonzero=True)
+
+
 def case_sim_killed(env: dict[str, str], workdir: Path, mode: str, restart: bool = False,
                     run_commands: int = 300, extra_delay: float = 0.0) -> dict:
     """Kill the simulator (SIGKILL) mid-run; measure the time to 0 A and the FAULT report."""
@@ -168,8 +193,7 @@ def case_sim_killed(env: dict[str, str], workdir: Path, mode: str, restart: bool
     obs = graph.obs
     try:
         sim = start_closed_loop(graph, mode)
-        obs.wait_commands(run_commands, 'non-zero commands of the running loop', 60.0,
-                          graph.live(), nonzero=True)
+        wait_running(graph, run_commands)
         if extra_delay:
             obs.wait_commands(int(extra_delay * 1000), 'commands of the extra run time',
                               60.0, graph.live())
