@@ -210,7 +210,7 @@ def test_tick_timing_outside_the_period_rejected_with_reason(make_harness):
 def test_autostart_cannot_change_at_run_time(make_harness):
     node = make_harness().controller
     result = node.set_parameters([Parameter('autostart', value=True)])[0]
-    assert not result.successful and 'start only' in result.reason
+    assert not result.successful and 'read-only' in result.reason and 'autostart' in result.reason
 
 
 def test_use_sim_time_cannot_change_at_run_time(make_harness):
@@ -226,7 +226,7 @@ def test_use_sim_time_cannot_change_at_run_time(make_harness):
     harness.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
     result = future.result().results[0]
     assert not result.successful
-    assert 'use_sim_time' in result.reason and 'start only' in result.reason
+    assert 'use_sim_time' in result.reason and 'read-only' in result.reason
     controller = harness.controller
     assert controller.get_parameter('use_sim_time').value is False
     assert not controller.get_clock().ros_time_is_active

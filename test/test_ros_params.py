@@ -30,6 +30,7 @@ SPECS = (
     ParamSpec('count', 3, '', 'an integer', low=1, high=9),
     ParamSpec('mode', 'a', '', 'a choice', choices=('a', 'b')),
     ParamSpec('flag', False, '', 'a switch'),
+    ParamSpec('layout', 'x', '', 'read once', read_only=True),
 )
 
 
@@ -67,6 +68,21 @@ def test_descriptor_has_type_description_unit_and_range():
     assert (count.integer_range[0].from_value, count.integer_range[0].to_value) == (1, 9)
     assert ros_params.descriptor(SPECS[3]).additional_constraints == 'one of a, b'
     assert ros_params.descriptor(SPECS[4]).type == ParameterType.PARAMETER_BOOL
+
+
+def test_start_only_parameter_has_a_read_only_descriptor_and_refuses_changes(context):
+    assert ros_params.descriptor(SPECS[5]).read_only
+    assert not any(ros_params.descriptor(spec).read_only for spec in SPECS[:5])
+    node, values, changed = make_node(context, [Parameter('layout', value='y')])
+    assert values['layout'] == 'y'   # a start-up value still applies
+    assert node.describe_parameter('layout').read_only   # what ros2 param describe shows
+    result = node.set_parameters([Parameter('layout', value='z')])[0]
+    assert not result.successful and 'read-only' in result.reason and 'layout' in result.reason
+    assert node.get_parameter('layout').value == 'y' and changed == []
+    result = node.set_parameters([Parameter('use_sim_time', value=True)])[0]
+    assert not result.successful and 'use_sim_time' in result.reason
+    assert 'read-only' in result.reason and 'restart' in result.reason
+    node.destroy_node()
 
 
 def test_out_of_range_and_open_bound_rejected_with_reason_old_value_kept(context):

@@ -308,7 +308,7 @@ def test_realtime_tick_timing_checked_against_the_period(rig):
         rig(mode='realtime', tick_offset=1e-3)
     r = rig(mode='realtime')
     result = r.sim.set_parameters([Parameter('tick_spin', value=1e-4)])[0]
-    assert not result.successful and 'start only' in result.reason
+    assert not result.successful and 'read-only' in result.reason and 'tick_spin' in result.reason
 
 
 def test_realtime_watchdog_zeroes_current(rig):
@@ -333,7 +333,7 @@ def test_unknown_scenario_is_a_clear_error(rig):
 def test_start_only_parameters_refuse_changes(rig):
     r = rig()
     result = r.sim.set_parameters([Parameter('mode', value='realtime')])[0]
-    assert not result.successful and 'start only' in result.reason
+    assert not result.successful and 'read-only' in result.reason and 'mode' in result.reason
     assert r.sim.get_parameter('mode').value == 'lockstep'
     assert r.sim.set_parameters([Parameter('command_timeout', value=0.1)])[0].successful
 

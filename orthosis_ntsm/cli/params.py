@@ -75,8 +75,8 @@ def parameters_markdown() -> str:
         'Ranges: `[a, b]` closed, `(a, b)` open; a value outside is refused with the reason '
         'and the old value stays. The ROS descriptor carries the same range '
         '(`ros2 param describe`), the description and the unit. A parameter marked '
-        '"start only" is read once when the node starts; setting it later is refused with '
-        'the reason.',
+        '"start only" is read once when the node starts and has a read-only descriptor: ROS '
+        'refuses a later change ("Trying to set a read-only parameter").',
         '',
         'Generated from the tables of orthosis_ntsm/core/node_params.py by '
         '`python -m orthosis_ntsm.cli.params docs`; test/test_ros_params.py checks this page '

@@ -8,8 +8,10 @@ name, default, unit, range and meaning once. This module makes a
 ``ParameterDescriptor`` from each, declares them on a node, reads them back, and installs
 the set-parameters callbacks that keep a running node consistent:
 
-- start-only parameters (``read_only`` in the table, and rclpy's ``use_sim_time``) are
-  refused at run time with the reason; the node read them once and would not follow;
+- start-only parameters (``read_only`` in the table) get a read-only descriptor, so ROS
+  itself refuses a later change (``Trying to set a read-only parameter``) and
+  ``ros2 param describe`` shows it; rclpy's own ``use_sim_time`` is refused by the on-set
+  callback with the reason. The node read them once and would not follow;
 - a pre-set callback turns an integer given for a floating-point parameter
   (``ros2 param set /ntsm_controller rate_hz 500``) into a double;
 - an on-set callback checks each value with :meth:`ParamSpec.check` and then the whole
@@ -42,7 +44,9 @@ OnChange = Callable[[set[str]], None]
 """Called with the names of parameters that were just set successfully."""
 
 START_ONLY_BUILTINS = ('use_sim_time',)
-"""rclpy's own parameters that our nodes read at start only (clock, executor, ticker)."""
+"""
+rclpy's own parameters that our nodes read at start only (clock, executor, ticker); rclpy
+declares them writable, so :class:`ParameterGate` refuses a change."""
 
 
 def parameter_type(spec: ParamSpec) -> Parameter.Type:
@@ -71,9 +75,8 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """
     Return the ParameterDescriptor of ``spec``: description with unit, range, type.
 
-    A ``read_only`` spec says so in its constraints; the descriptor's own ``read_only``
-    flag stays false because rclpy would then refuse a change before the node's callback,
-    with no reason but the name. :class:`ParameterGate` refuses it, saying why.
+    A ``read_only`` spec gets a read-only descriptor (a start-up value from ``-p`` or a
+    parameter file still applies) and says so in its constraints.
     """
     unit = f' [{spec.unit}]' if spec.unit else ''
     result = ParameterDescriptor(
@@ -81,6 +84,7 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
         type=parameter_type(spec).value,
         description=f'{spec.description}{unit}',
         additional_constraints=constraints_text(spec),
+        read_only=spec.read_only,
     )
     if spec.low is not None and spec.high is not None and not spec.choices:
         # A ROS range is closed; open ends are refused by ParamSpec.check in the on-set
@@ -152,6 +156,11 @@ def read(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Value]:
     return {spec.name: _value(spec, node.get_parameter(spec.name).value) for spec in specs}
 
 
+def start_only_reason(name: str) -> str:
+    """Return why a change of the start-only parameter ``name`` is refused."""
+    return f'parameter {name!r} is read-only: read at start only; restart the node to change it'
+
+
 class ParameterGate:
     """The set-parameters callbacks of one node, for the parameters of ``specs``."""
 
@@ -170,10 +179,13 @@ class ParameterGate:
         node.add_post_set_parameters_callback(self.post_set)
 
     def pre_set(self, parameters: list[Parameter]) -> list[Parameter]:
-        """Convert integers given for double parameters; leave everything else."""
+        """Convert integers given for double parameters; log a change ROS will refuse."""
         result = []
         for parameter in parameters:
             spec = self._specs.get(parameter.name)
+            if spec is not None and spec.read_only:
+                self._node.get_logger().warning(
+                    f'parameter change refused: {start_only_reason(parameter.name)}')
             if spec is not None and parameter.type_ is Parameter.Type.INTEGER \
                     and type(spec.default) is float:
                 parameter = Parameter(parameter.name, Parameter.Type.DOUBLE,
@@ -196,8 +208,7 @@ class ParameterGate:
         """Accept ``parameters`` only if none is start-only and the resulting set is valid."""
         for parameter in parameters:
             if parameter.name in self._start_only:
-                reason = (f'parameter {parameter.name!r} is read at start only; restart the '
-                          'node to change it')
+                reason = start_only_reason(parameter.name)
                 self._node.get_logger().warning(f'parameter change refused: {reason}')
                 return SetParametersResult(successful=False, reason=reason)
         changes = {p.name: p.value for p in parameters if p.name in self._specs}
