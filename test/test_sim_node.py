@@ -201,7 +201,7 @@ def paced_rig(rig, **params) -> Rig:
     r.progress = r.node.create_publisher(Clock, 'recorder_progress', 10)
     r.spin_until(lambda: r.states and r.progress.get_subscription_count() > 0)
     _progress(r, T0_NS)
-    r.spin_until(lambda: r.sim._recorded_ns == T0_NS)
+    r.spin_until(lambda: r.sim.pacing.recorded_ns == T0_NS)
     return r
 
 
@@ -214,10 +214,10 @@ def test_lockstep_holds_commands_while_the_recorder_lags(rig):
     for current in currents:
         r.pub.publish(Float64(data=current))
     r.spin_until(lambda: r.sim.commands == 6 and len(r.states) >= 5)
-    assert len(r.states) == 5 and r.sim.recorder_waits == 1 and len(r.sim._held) == 2
+    assert len(r.states) == 5 and r.sim.recorder_waits == 1 and r.sim.pacing.held == 2
     _progress(r, T0_NS + PERIOD_NS)
     r.spin_until(lambda: len(r.states) == 6)
-    assert len(r.sim._held) == 1
+    assert r.sim.pacing.held == 1
     _progress(r, T0_NS + 5 * PERIOD_NS)
     r.spin_until(lambda: len(r.states) == 7)
     assert [stamp_ns(m) for m in r.states] == [T0_NS + k * PERIOD_NS for k in range(7)]
@@ -234,7 +234,7 @@ def test_lockstep_waits_for_a_quiet_recorder_however_long(rig):
     r = paced_rig(rig, stall_timeout=0.05, recorder_lead=0.001)
     for _ in range(3):
         r.pub.publish(Float64(data=0.0))
-    r.spin_until(lambda: r.sim.commands == 3 and r.sim._held and len(r.states) == 3)
+    r.spin_until(lambda: r.sim.commands == 3 and r.sim.pacing.held and len(r.states) == 3)
     stepped = len(r.states)
     held_at = time.monotonic()
     r.spin_until(lambda: time.monotonic() - held_at > 1.5)   # past RECORDER_WAIT_TIMEOUT
@@ -256,10 +256,10 @@ def test_lockstep_does_not_step_before_the_recorder_is_connected(rig):
     r.spin_until(lambda: r.states and r.progress.get_subscription_count() > 0)
     r.pub.publish(Float64(data=1.0))
     r.spin_until(lambda: r.sim.commands == 1 and len(r.states) >= 3)   # republished
-    assert {stamp_ns(m) for m in r.states} == {T0_NS} and len(r.sim._held) == 1
+    assert {stamp_ns(m) for m in r.states} == {T0_NS} and r.sim.pacing.held == 1
     _progress(r, T0_NS)
     r.spin_until(lambda: stamp_ns(r.states[-1]) == T0_NS + PERIOD_NS)
-    assert not r.sim._held
+    assert not r.sim.pacing.held
 
 
 def test_start_service_and_no_step_before_start(rig):

@@ -67,6 +67,9 @@ from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import RECORDER_PROGRESS
 from orthosis_ntsm.core.topics import SIM_NODE
 from orthosis_sim.scenario import load_scenario
+from orthosis_sim.stepping import CommandHold
+from orthosis_sim.stepping import periods_due
+from orthosis_sim.stepping import RecorderPacing
 from orthosis_sim.world import SimCore
 
 RECORDER_WAIT_TIMEOUT = 1.0
@@ -98,22 +101,15 @@ class OrthosisSim(Node):
         self._tick_timing = (float(values['tick_offset']), float(values['tick_spin']))
         check_tick_timing(self.core.period, *self._tick_timing)
         self._duration = float(values['duration'])
-        self._command_timeout = float(values['command_timeout'])
+        self._hold = CommandHold(float(values['command_timeout']))
         self._stall_timeout = float(values['stall_timeout'])
         self._origin_ns = round(float(values['time_origin']) * 1e9)
         self._steps = 0
-        self._current = 0.0          # command held (realtime) or last applied [A]
         self._effort = 0.0           # actuator torque over the last period [N m]
         self._last_command = -math.inf   # time.monotonic() of the last command
-        self._timed_out = True
         self._last_state: JointState | None = None
-        self._recorder_lead_ns = round(float(values['recorder_lead']) * 1e9)
-        self._recorded_ns: int | None = None   # the recorder's newest log time
-        self._held: list[float] = []           # commands waiting for the recorder
-        self._progress_at = -math.inf         # time.monotonic() of the newest progress
-        self._hold_reported = -math.inf       # time.monotonic() of the last wait warning
-        self.recorder_waits = 0
-        """Times a command was held for the recorder (lock-step pacing)."""
+        self.pacing = RecorderPacing(round(float(values['recorder_lead']) * 1e9))
+        """Lock-step: commands held while the recorder is behind."""
         self.started = False
         self.finished = False
         self.commands = 0
@@ -151,8 +147,8 @@ class OrthosisSim(Node):
     def _on_change(self, names: set[str]) -> None:
         values = ros_params.read(self, SIM_PARAMS)
         self._duration = float(values['duration'])
-        self._command_timeout = float(values['command_timeout'])
-        self._recorder_lead_ns = round(float(values['recorder_lead']) * 1e9)
+        self._hold.timeout = float(values['command_timeout'])
+        self.pacing.lead_ns = round(float(values['recorder_lead']) * 1e9)
         if 'diagnostics_rate_hz' in names:
             self._diagnostics_timer = diagnostics_timer(
                 self, values['diagnostics_rate_hz'], self.publish_diagnostics, self._steady,
@@ -164,6 +160,11 @@ class OrthosisSim(Node):
                 self._stall_timer = self.create_timer(self._stall_timeout, self._check_stall)
 
     # -- time ----------------------------------------------------------------------------
+
+    @property
+    def recorder_waits(self) -> int:
+        """Return the times a command was held for the recorder (lock-step pacing)."""
+        return self.pacing.waits
 
     @property
     def time_ns(self) -> int:
@@ -224,18 +225,13 @@ class OrthosisSim(Node):
             current = 0.0
         self.commands += 1
         if self.mode == 'realtime':
-            self._current = current
+            self._hold.receive(current, self._last_command)
             return
         if not self.started or self.finished:
             self.rejected += 1
             return
-        if self._held or self._recorder_behind():
-            if not self._held:
-                self.recorder_waits += 1
-                self._hold_reported = time.monotonic()
-            self._held.append(current)
-            return
-        self._step(current)
+        if not self.pacing.hold(current, self.time_ns, self._last_command):
+            self._step(current)
 
     def _step(self, current: float) -> None:
         """Lock-step: advance one period with ``current`` and publish the new state."""
@@ -247,33 +243,16 @@ class OrthosisSim(Node):
         if self._end_reached():
             self._finish()
 
-    def _recorder_behind(self) -> bool:
-        """
-        Return True when the recorder is more than ``recorder_lead`` behind (lock-step).
-
-        Before its first progress the recorder is behind: the loop does not step before it
-        has heard the run's start.
-        """
-        if self._recorder_lead_ns <= 0:
-            return False
-        return (self._recorded_ns is None
-                or self.time_ns - self._recorded_ns > self._recorder_lead_ns)
-
     def _on_recorder_progress(self, msg: Clock) -> None:
-        self._recorded_ns = Time.from_msg(msg.clock).nanoseconds
-        self._progress_at = time.monotonic()
-        self._release_held()
-
-    def _release_held(self) -> None:
-        """Step the held commands, in order, while the recorder keeps up."""
-        while self._held and not self._recorder_behind():
-            self._step(self._held.pop(0))
+        self.pacing.progress(Time.from_msg(msg.clock).nanoseconds, time.monotonic())
+        # The held commands, in order, while the recorder keeps up.
+        while (current := self.pacing.release(self.time_ns)) is not None:
+            self._step(current)
 
     def _check_stall(self) -> None:
-        if self._held:
+        if self.pacing.held:
             now = time.monotonic()
-            if now - max(self._progress_at, self._hold_reported) >= RECORDER_WAIT_TIMEOUT:
-                self._hold_reported = now
+            if self.pacing.report_due(now, RECORDER_WAIT_TIMEOUT):
                 self.get_logger().warning(
                     f'no recorder_progress for {RECORDER_WAIT_TIMEOUT:g} s at t = '
                     f'{self.scenario_time:.3f} s: lock-step waits for the recorder')
@@ -296,23 +275,17 @@ class OrthosisSim(Node):
 
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        timed_out = time.monotonic() - self._last_command > self._command_timeout
-        if timed_out != self._timed_out:
-            self._timed_out = timed_out
-            if timed_out:
-                self.get_logger().warning(
-                    f'no current_command for {self._command_timeout:g} s: applying 0 A')
-            else:
-                self.get_logger().info('current_command received: applying it')
-        current = 0.0 if timed_out else self._current
-        due = (now_ns - self.time_ns) // self.period_ns
-        if due <= 0:
-            return
-        if due > 1000:
+        current, changed = self._hold.applied(time.monotonic())
+        if changed and self._hold.timed_out:
             self.get_logger().warning(
-                f'{due} control periods behind the wall clock; skipping {due - 1000}')
-            self._origin_ns += (due - 1000) * self.period_ns
-            due = 1000
+                f'no current_command for {self._hold.timeout:g} s: applying 0 A')
+        elif changed:
+            self.get_logger().info('current_command received: applying it')
+        due, skipped = periods_due(now_ns, self.time_ns, self.period_ns)
+        if skipped:
+            self.get_logger().warning(
+                f'{due + skipped} control periods behind the wall clock; skipping {skipped}')
+            self._origin_ns += skipped * self.period_ns
         for _ in range(due):
             self._advance(current)
             if self._end_reached():
@@ -327,7 +300,6 @@ class OrthosisSim(Node):
         """Advance the core by one control period with ``current`` held."""
         self._steps += 1
         self._effort = self.core.step(current, self._steps)
-        self._current = current
 
     def _finish(self) -> None:
         self.finished = True
@@ -346,11 +318,11 @@ class OrthosisSim(Node):
 
     def publish_diagnostics(self) -> None:
         """Publish the simulator's status on /diagnostics."""
-        level = WARN if self.mode == 'realtime' and self.started and self._timed_out else OK
+        level = WARN if self.mode == 'realtime' and self.started and self._hold.timed_out else OK
         message = {'waiting': 'waiting for ~/start', 'running': f'{self.mode} running',
                    'finished': 'duration reached'}[self.phase]
         if level == WARN:
-            message += f'; no command for {self._command_timeout:g} s, applying 0 A'
+            message += f'; no command for {self._hold.timeout:g} s, applying 0 A'
         values = (('phase', self.phase), ('mode', self.mode), ('scenario', self.core.name),
                   ('sensing', self.sensing['sensing']),
                   ('t', f'{self.scenario_time:.9f}'), ('time_ns', self.time_ns),
