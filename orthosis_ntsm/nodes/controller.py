@@ -3,11 +3,11 @@
 """
 The ``ntsm_controller`` node: a thin ROS shell around the core controller and safety layer.
 
-On every tick of a timer on the node's clock (``rate_hz``; sim time works) it takes the
-joint state of ``joint_name`` and the reference, runs
-:class:`orthosis_ntsm.core.controllers.Controller` (position filter, velocity, law), passes the
-command through :class:`orthosis_ntsm.core.safety.SafetySupervisor` and publishes
-``current_command`` and ``controller_state``. With ``use_sim_time`` it follows the
+On every tick of a timer on the node's clock (``rate_hz``; sim time works) the core
+:class:`orthosis_ntsm.core.control_loop.ControlLoop` takes the joint state of ``joint_name``
+and the reference, runs the controller (position filter, velocity, law) and the
+:class:`orthosis_ntsm.core.safety.SafetySupervisor`; the node publishes ``current_command``
+and ``controller_state``. With ``use_sim_time`` it follows the
 lock-step pending-tick rule (:mod:`orthosis_ntsm.core.lockstep`); in real time a tick never
 waits, and its time on the wall clock is set by ``tick_offset`` and ``tick_spin``
 (:mod:`orthosis_ntsm.ros.ticker`). Parameter changes are validated by the core and take
@@ -24,7 +24,6 @@ the cause, says ERROR on /diagnostics. In real time the supervisor's own
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Mapping, Sequence
 
@@ -51,30 +50,18 @@ from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.qos import DATA_QOS
 from orthosis_ntsm.ros.qos import LOCKSTEP_DATA_QOS
 from orthosis_ntsm.ros.ticker import ClockTicker
-from orthosis_ntsm.core.controllers import Controller
-from orthosis_ntsm.core.controller_state import state_row
+from orthosis_ntsm.core.control_loop import ControlLoop
+from orthosis_ntsm.core.control_loop import PENDING_TIMEOUT
+from orthosis_ntsm.core.control_loop import STALL_CHECK_PERIOD
 from orthosis_ntsm.core.controller_state import STATE_FIELDS
+from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.core.law import LawOutput
-from orthosis_ntsm.core.lockstep import PendingTicks
 from orthosis_ntsm.core.lockstep import TickDecision
 from orthosis_ntsm.core.node_params import check_controller_params
 from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
-from orthosis_ntsm.core.node_params import gains_of
-from orthosis_ntsm.core.node_params import make_controller
-from orthosis_ntsm.core.params import NTSM_PARAMS
-from orthosis_ntsm.core.params import PID_PARAMS
 from orthosis_ntsm.core.params import Value
-from orthosis_ntsm.core.safety import ERROR
-from orthosis_ntsm.core.safety_params import check_live_change
-from orthosis_ntsm.core.safety import JointSample
-from orthosis_ntsm.core.safety import Reason
-from orthosis_ntsm.core.safety import SAFETY_PARAMS
-from orthosis_ntsm.core.safety import SafetyState
 from orthosis_ntsm.core.safety import SafetySupervisor
-from orthosis_ntsm.core.safety import STATE_STALLED
-from orthosis_ntsm.core.safety import TickStats
-from orthosis_ntsm.core.stamped import setpoint_of
-from orthosis_ntsm.core.stamped import StampBuffer
+from orthosis_ntsm.core.safety_params import check_live_change
 from orthosis_ntsm.core.stamped import time_ns
 from orthosis_ntsm.core.topics import CONTROLLER_NODE
 from orthosis_ntsm.core.topics import CONTROLLER_STATE
@@ -82,16 +69,8 @@ from orthosis_ntsm.core.topics import CURRENT_COMMAND
 from orthosis_ntsm.core.topics import ESTOP
 from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import REFERENCE
-from orthosis_ntsm.core.watchdog import silent_output
-from orthosis_ntsm.core.watchdog import StallWatchdog
 
 ENABLE_SERVICE = '~/enable'
-
-STALL_CHECK_PERIOD = 0.005
-"""Period of the steady-clock stall check [s] (200 Hz, whatever the control rate)."""
-
-GAINS = tuple(spec.name for spec in NTSM_PARAMS + PID_PARAMS)
-SAFETY = tuple(spec.name for spec in SAFETY_PARAMS)
 
 COMMAND_QOS = DATA_QOS
 """
@@ -103,12 +82,6 @@ INPUT_QOS = DATA_QOS
 """
 joint_states, reference, estop: reliable, keep last 100, volatile (matches the simulator
 and the trajectory publisher; a best-effort publisher does not match a reliable reader)."""
-
-PENDING_TIMEOUT = 1.0
-"""Wall seconds after which a pending lock-step tick completes with the data at hand."""
-
-REFERENCE_HOLD_AFTER = 0.1
-"""Real time: a reference older than this [s] is held (theta_d fixed, derivatives 0)."""
 
 
 def state_layout() -> MultiArrayLayout:
@@ -122,31 +95,16 @@ class ControllerNode(Node):
     """Run the control law at ``rate_hz`` and publish the safe current command."""
 
     def __init__(self, node_name: str = CONTROLLER_NODE, **kwargs) -> None:
-        """Declare and check the parameters, build the core objects, wire the topics."""
+        """Declare and check the parameters, build the core loop, wire the topics."""
         super().__init__(node_name, **kwargs)
         values = ros_params.declare(self, CONTROLLER_SPECS)
-        self._check(values, startup=True)
-        self._values = values
+        check_controller_params(values)
         self._lockstep = bool(self.get_parameter('use_sim_time').value)
-        self._ticks = PendingTicks(self._lockstep)
-        self._controller = make_controller(values)
-        self._supervisor = SafetySupervisor(
-            {name: values[name] for name in SAFETY}, joint=str(values['joint_name']),
-            current_limit=float(values['current_limit']),
-            period=1.0 / float(values['rate_hz']))
+        self._loop = ControlLoop(values, self._lockstep, time.monotonic())
         self._changed: set[str] = set()
         self._gate = ros_params.ParameterGate(self, CONTROLLER_SPECS, self._check,
                                               self._changed.update)
-
-        self._states = StampBuffer()
-        self._references = StampBuffer()
         self._layout = state_layout()
-        self.counters = dict.fromkeys(
-            ('ticks', 'repeated_ticks', 'pending_ticks', 'pending_timeouts', 'pending_abandoned',
-             'reference_malformed', 'reference_held', 'stall_zero_commands'), 0)
-        """Node-level counters, published in the diagnostics."""
-        self.last_output: LawOutput | None = None
-        """Law output of the last completed tick (None when it had no data)."""
 
         output_qos = LOCKSTEP_DATA_QOS if self._lockstep else COMMAND_QOS
         self._command_pub = self.create_publisher(Float64, CURRENT_COMMAND, output_qos)
@@ -166,7 +124,6 @@ class ControllerNode(Node):
         self._diagnostics_due = False
         self._diagnostics_timer = diagnostics_timer(
             self, values['diagnostics_rate_hz'], self._on_diagnostics, self._steady)
-        self._watchdog = StallWatchdog(STALL_CHECK_PERIOD, time.monotonic())
         self._stall_latched = False
         self._zero_timer = None
         self._stall_timer = self.create_timer(
@@ -176,7 +133,7 @@ class ControllerNode(Node):
                      if values['autostart'] else '')
         self.get_logger().info(
             f"law {values['law']} at {values['rate_hz']:g} Hz on joint "
-            f"{values['joint_name']!r}, {clock}, output {self._supervisor.state.value}"
+            f"{values['joint_name']!r}, {clock}, output {self.supervisor.state.value}"
             + autostart)
 
     # -- accessors (tests, diagnostics) ------------------------------------------------
@@ -184,75 +141,63 @@ class ControllerNode(Node):
     @property
     def supervisor(self) -> SafetySupervisor:
         """Return the safety supervisor in force."""
-        return self._supervisor
+        return self._loop.supervisor
 
     @property
     def controller(self) -> Controller:
         """Return the core controller in force."""
-        return self._controller
+        return self._loop.controller
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """Return the node-level counters published in the diagnostics."""
+        return self._loop.counters
+
+    @property
+    def last_output(self) -> LawOutput | None:
+        """Return the law output of the last completed tick (None when it had no data)."""
+        return self._loop.last_output
 
     @property
     def last_state_stamp_ns(self) -> int | None:
         """Return the newest stamp [ns] of a joint state for our joint (valid or not)."""
-        return self._ticks.state_seen_ns
+        return self._loop.ticks.state_seen_ns
 
     @property
     def last_reference_stamp_ns(self) -> int | None:
         """Return the newest stamp [ns] of a well-formed reference (accepted or not)."""
-        return self._ticks.reference_seen_ns
+        return self._loop.ticks.reference_seen_ns
 
     @property
     def pending_tick_ns(self) -> int | None:
         """Return the time [ns] of the tick waiting for data, or None."""
-        return self._ticks.pending_ns
+        return self._loop.ticks.pending_ns
 
     @property
     def answer_max(self) -> float:
         """Return the longest wall time [s] from a command to the joint state after it."""
-        return self._watchdog.answer_max
+        return self._loop.watchdog.answer_max
 
     # -- parameters --------------------------------------------------------------------
 
-    def _check(self, values: Mapping[str, Value], startup: bool = False) -> None:
-        """Raise naming the fault unless ``values`` is a consistent parameter set."""
+    def _check(self, values: Mapping[str, Value]) -> None:
+        """Raise naming the fault unless ``values`` is a consistent change of the set."""
         check_controller_params(values)
-        if startup:
-            return
-        check_live_change(self._values, values,
-                          self._supervisor.state is SafetyState.ENABLED)
+        check_live_change(self._loop.values, values, self._loop.enabled)
 
     def _apply_changes(self) -> None:
         """Take the parameter changes since the last tick into account."""
         changed = set(self._changed)
         self._changed.clear()
         values = ros_params.read(self, CONTROLLER_SPECS)
-        previous, self._values = self._values, values
-        rebuild = {'law', 'rate_hz', 'current_limit', 'filter_cutoff_hz', 'velocity_estimator',
-                   'velocity_cutoff_hz', 'levant_lipschitz', 'observer_bandwidth_hz',
-                   'observer_input_gain'}
-        if changed & rebuild:
-            self._controller = make_controller(values)
-        else:
-            if changed & set(GAINS):
-                self._controller.law.set_gains(gains_of(values))
-            self._controller.estimate_velocity = bool(values['estimate_velocity'])
-        safety = {name: values[name] for name in changed & set(SAFETY)}
-        if safety:
-            self._supervisor.set_params(safety)
-        self._supervisor.current_limit = float(values['current_limit'])
-        if values['joint_name'] != previous['joint_name']:
-            self._supervisor.joint = str(values['joint_name'])
-            self._states.clear()
-            self._ticks.forget_states()
+        previous = self._loop.apply(values, changed)
         period = 1.0 / float(values['rate_hz'])
         self._ticker.set_timing(period, float(values['tick_offset']),
                                 float(values['tick_spin']))
-        if values['rate_hz'] != previous['rate_hz']:
-            self._supervisor.stats = TickStats(period)
-            if self._zero_timer is not None:
-                self.destroy_timer(self._zero_timer)
-                self._zero_timer = self.create_timer(period, self._on_zero_timer,
-                                                     clock=self._steady)
+        if values['rate_hz'] != previous['rate_hz'] and self._zero_timer is not None:
+            self.destroy_timer(self._zero_timer)
+            self._zero_timer = self.create_timer(period, self._on_zero_timer,
+                                                 clock=self._steady)
         if values['diagnostics_rate_hz'] != previous['diagnostics_rate_hz']:
             self._diagnostics_timer = diagnostics_timer(
                 self, values['diagnostics_rate_hz'], self._on_diagnostics, self._steady,
@@ -262,83 +207,37 @@ class ControllerNode(Node):
 
     # -- inputs ------------------------------------------------------------------------
 
-    def _now(self, stamp_ns: int | None = None) -> float:
-        """
-        Return the time [s] to give the supervisor for an event outside a tick.
-
-        Real time: the node's clock. Lock-step: never earlier than the newest joint-state
-        stamp, because the simulator publishes joint_states(t) before /clock(t) and a
-        state judged at the previous clock value would look older than it is.
-        """
-        now_ns = self.get_clock().now().nanoseconds
-        if self._lockstep:
-            for candidate in (stamp_ns, self._ticks.state_seen_ns):
-                if candidate is not None and candidate > now_ns:
-                    now_ns = candidate
-        return now_ns / 1e9
+    def _clock_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
 
     def _on_joint_state(self, msg: JointState) -> None:
-        t_ns = time_ns(msg.header.stamp)
-        result = self._supervisor.on_joint_state(
-            msg.name, msg.position, msg.velocity, msg.effort, t_ns / 1e9, self._now(t_ns))
-        if isinstance(result, JointSample):
-            self._states.add(t_ns, result)
-            self._watchdog.saw_state(time.monotonic())
-        elif result.reason == Reason.STAMP_BACKWARDS:
-            self._states.clear()
-        if isinstance(result, JointSample) or result.reason != Reason.MISSING_JOINT:
-            # Any message for our joint, accepted or not, completes a pending tick: a bad
-            # one faults the output instead of stalling the lock-step loop.
-            self._ticks.saw_state(t_ns, restarted=not isinstance(result, JointSample)
-                                  and result.reason == Reason.STAMP_BACKWARDS)
+        self._loop.on_joint_state(msg.name, msg.position, msg.velocity, msg.effort,
+                                  time_ns(msg.header.stamp), self._clock_ns(), time.monotonic())
         self._log_events()
         self._try_complete()
 
     def _on_reference(self, msg: JointTrajectory) -> None:
-        joint = str(self._values['joint_name'])
-        setpoint = setpoint_of(msg, joint)
-        if setpoint is None:
-            self.counters['reference_malformed'] += 1
-            why = (f'reference ignored: needs one point with a position for {joint!r} '
-                   f'(joint_names {list(msg.joint_names)})')
-            self._supervisor.on_malformed_reference(why)
-            if self.counters['reference_malformed'] == 1:
-                self.get_logger().warning(why + '; further ones are only counted')
-            return
-        refusal = self._supervisor.on_reference(
-            setpoint.theta_d, setpoint.theta_d_dot, setpoint.theta_d_ddot,
-            setpoint.stamp_ns / 1e9, self._now())
-        if refusal is None:
-            self._references.add(setpoint.stamp_ns, setpoint)
-        elif refusal.reason in Reason.REFERENCE_UNUSED:
-            self._log_stamp_refusal(refusal)
-            return  # not used, and no tick waits on it
-        self._ticks.saw_reference(setpoint.stamp_ns)
+        warning = self._loop.on_reference(msg, self._clock_ns())
+        if warning is not None:
+            self.get_logger().warning(warning)
         self._log_events()
         self._try_complete()
 
-    def _log_stamp_refusal(self, refusal) -> None:
-        """Log the first reference refused for its stamp; the rest are counted."""
-        count = self._supervisor.counts()['rejected'][refusal.reason]
-        if count == 1:
-            self.get_logger().warning(f'reference refused ({refusal.reason}): '
-                                      f'{refusal.message}; further ones are only counted')
-
     def _on_estop(self, msg: Bool) -> None:
-        self._supervisor.set_estop(bool(msg.data), self._now())
+        self.supervisor.set_estop(bool(msg.data), self._loop.now(self._clock_ns()))
         self._log_events()
 
     def _on_enable(self, request: SetBool.Request,
                    response: SetBool.Response) -> SetBool.Response:
-        response.success, response.message = self._supervisor.enable(
-            bool(request.data), self._now())
+        response.success, response.message = self.supervisor.enable(
+            bool(request.data), self._loop.now(self._clock_ns()))
         self._log_events()
         return response
 
     # -- ticks -------------------------------------------------------------------------
 
     def _on_timer(self) -> None:
-        t_ns = self.get_clock().now().nanoseconds
+        t_ns = self._clock_ns()
         if self._changed:
             self._apply_changes()
         # Inputs already delivered but not yet dispatched go first: after this process was
@@ -348,13 +247,7 @@ class ControllerNode(Node):
         # The ticker ignores a /clock value published again, but fires on any jump back;
         # a jump back into ticks already handled (a stale /clock, not a restart from
         # time_origin) gives no second command: one command per period, always.
-        decision = self._ticks.tick(t_ns, round(1e9 * self._controller.dt), time.monotonic())
-        self.counters['pending_abandoned'] = self._ticks.abandoned
-        if decision is TickDecision.REPEATED:
-            self.counters['repeated_ticks'] += 1
-        elif decision is TickDecision.PENDING:
-            self.counters['pending_ticks'] += 1
-        else:
+        if self._loop.tick(t_ns, time.monotonic()) is TickDecision.RUN:
             self._complete(t_ns)
 
     def _take_inputs(self) -> None:
@@ -363,49 +256,15 @@ class ControllerNode(Node):
         drain(self._reference_sub, self._on_reference)
 
     def _try_complete(self) -> None:
-        t_ns = self._ticks.take_ready()
+        t_ns = self._loop.take_ready()
         if t_ns is not None:
             self._complete(t_ns)
 
     def _complete(self, t_ns: int) -> None:
         """Run one control step for the tick at ``t_ns`` and publish its outputs."""
-        now = t_ns / 1e9
-        dt = self._ticks.ran(t_ns)
-        if dt is None:
-            dt = self._controller.dt
-        self._watchdog.ticked(time.monotonic())
-        if self._lockstep:
-            sample = self._states.at_or_before(t_ns)
-            setpoint = self._references.at_or_before(t_ns)
-        else:
-            sample = self._states.newest()
-            setpoint = self._references.newest()
-        output = None
-        u_law = 0.0
-        theta_d = theta_d_dot = theta_d_ddot = math.nan
-        guard_sample = sample
-        if sample is not None and setpoint is not None:
-            if not self._lockstep and abs(t_ns - setpoint.stamp_ns) > REFERENCE_HOLD_AFTER * 1e9:
-                self.counters['reference_held'] += 1
-                theta_d, theta_d_dot, theta_d_ddot = setpoint.theta_d, 0.0, 0.0
-            else:
-                theta_d, theta_d_dot, theta_d_ddot = setpoint.at(t_ns)
-            output = self._controller.step(sample.position, sample.velocity, theta_d,
-                                           theta_d_dot, theta_d_ddot, dt)
-            u_law = output.u
-            if output.valid:
-                guard_sample = sample.with_velocity(theta_d_dot - output.e_dot)
-        u, state = self._supervisor.gate(u_law, now, guard_sample)
-        self._controller.applied_current = u
-        if state is not SafetyState.ENABLED:
-            self._controller.law.reset()
-        self.last_output = output
-        self.counters['ticks'] += 1
-        self._command_pub.publish(Float64(data=u))
-        state_age = (self.get_clock().now().nanoseconds / 1e9 - sample.stamp
-                     if output is not None else math.nan)
-        row = state_row(output, u, u_law, state, (theta_d, theta_d_dot, theta_d_ddot), now,
-                        state_age)
+        tick = self._loop.complete(t_ns, time.monotonic())
+        self._command_pub.publish(Float64(data=tick.u))
+        row = tick.row(self._clock_ns() / 1e9)
         self._state_pub.publish(Float64MultiArray(layout=self._layout, data=row))
         self._log_events()
         if self._diagnostics_due:
@@ -420,31 +279,25 @@ class ControllerNode(Node):
 
     def _on_stall_check(self) -> None:
         """Latch FAULT when neither a valid joint state nor a tick came for ``stall_timeout``."""
-        timeout = float(self._values['stall_timeout'])
-        quiet = self._watchdog.check(
-            time.monotonic(), timeout, self._supervisor.state is SafetyState.ENABLED,
-            self._ticks.answered())
-        if quiet is None or not self._supervisor.trip(
-                STATE_STALLED, f'no joint state for {quiet:.4f} s of wall time after the '
-                               f'last command (stall_timeout {timeout:g} s)'):
+        if not self._loop.check_stall(time.monotonic()):
             return
         self._stall_latched = True
-        self._controller.law.reset()
         self._publish_zero()
         self._log_events()
         if self._zero_timer is None:
             self._zero_timer = self.create_timer(
-                1.0 / float(self._values['rate_hz']), self._on_zero_timer, clock=self._steady)
+                1.0 / float(self._loop.values['rate_hz']), self._on_zero_timer,
+                clock=self._steady)
 
     def _on_zero_timer(self) -> None:
         """After a stall: 0 A at the control rate while the ticks are silent."""
-        if self._supervisor.state is SafetyState.ENABLED:
+        if self._loop.enabled:
             self._stall_latched = False
             self.destroy_timer(self._zero_timer)
             self._zero_timer = None
             return
-        period = 1.0 / float(self._values['rate_hz'])
-        if time.monotonic() - self._watchdog.tick_wall > 1.5 * period:
+        period = 1.0 / float(self._loop.values['rate_hz'])
+        if time.monotonic() - self._loop.watchdog.tick_wall > 1.5 * period:
             self._publish_zero()
 
     def _publish_zero(self) -> None:
@@ -454,9 +307,8 @@ class ControllerNode(Node):
     # -- diagnostics and logging -------------------------------------------------------
 
     def _on_diagnostics(self) -> None:
-        t_ns = self._ticks.take_overdue(time.monotonic(), PENDING_TIMEOUT)
+        t_ns = self._loop.take_overdue(time.monotonic())
         if t_ns is not None:
-            self.counters['pending_timeouts'] += 1
             self.get_logger().warning(
                 f'tick at {t_ns / 1e9:.6f} s waited {PENDING_TIMEOUT:g} s for '
                 'joint_states/reference; completing it with the data at hand')
@@ -476,26 +328,15 @@ class ControllerNode(Node):
 
     def diagnostics_message(self) -> DiagnosticArray:
         """Return the DiagnosticArray of the safety layer and the control loop."""
-        report = self._supervisor.diagnostics(self._now())
-        level, message = report.level, report.message
-        silent = silent_output(
-            self._supervisor.state is SafetyState.ENABLED, time.monotonic(),
-            self._watchdog.tick_wall, self._controller.dt, float(self._values['stall_timeout']))
-        if silent is not None:
-            level, message = ERROR, f'{silent}; {message}'
-        values = list(report.values) + list(self.counters.items()) + [
-            ('law', self._values['law']), ('rate_hz', f"{self._values['rate_hz']:g}"),
-            ('joint_name', self._values['joint_name']),
-            ('clock', 'sim time' if self._lockstep else 'system'),
-            ('answer_max_ms', f'{self.answer_max * 1e3:.3f}'),
-            ('stall_timeout_s', f"{self._values['stall_timeout']:g}")]
+        level, message, values = self._loop.diagnostics(self._loop.now(self._clock_ns()),
+                                                        time.monotonic())
         return status_array(self, 'safety', level, message,
-                            str(self._values['joint_name']), values)
+                            str(self._loop.values['joint_name']), values)
 
     def _log_events(self) -> None:
         """Log each new safety event once; publish the diagnostics at once after any."""
         logger = self.get_logger()
-        event = self._supervisor.pop_event()
+        event = self.supervisor.pop_event()
         if event is None:
             return
         while event is not None:
@@ -505,7 +346,7 @@ class ControllerNode(Node):
                 logger.warning(event.message)
             else:
                 logger.info(event.message)
-            event = self._supervisor.pop_event()
+            event = self.supervisor.pop_event()
         self._publish_diagnostics()
 
 
