@@ -77,6 +77,8 @@
     reference_timeout: 0.1
     # enable once, when a valid joint state and reference are in; true or false; read at start only
     autostart: false
+    # real time: autostart waits until joint states have come this long with no gap over half of state_timeout (a new graph settles); lock-step: not used [s]; [0, 60] s; read at start only
+    autostart_settle: 1.0
     # rate of /diagnostics (steady clock, so it keeps going when sim time stops) [Hz]; [0.1, 100] Hz
     diagnostics_rate_hz: 5.0
     # FAULT and 0 A on the steady clock when neither a valid joint state nor a tick came for this long (wall time; a dead simulator stops sim time) [s]; (0, 10] s

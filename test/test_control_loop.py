@@ -20,6 +20,7 @@ T0 = 1_000 * MS
 
 def defaults(**changes):
     values = {spec.name: spec.default for spec in CONTROLLER_SPECS}
+    values['autostart_settle'] = 0.0     # enable on the first valid state and reference
     values.update(changes)
     return values
 
@@ -115,3 +116,12 @@ def test_an_enabled_loop_without_ticks_says_error():
     assert loop.diagnostics(T0 / 1e9, wall=0.0)[0] < 2
     level, message, values = loop.diagnostics(T0 / 1e9, wall=0.5)
     assert level == 2 and dict(values)['ticks'] == 1
+
+
+def test_real_time_autostart_settles_and_lockstep_does_not():
+    values = defaults(autostart=True, law='p', autostart_settle=1.0)
+    for lockstep, enabled in ((True, True), (False, False)):
+        loop = ControlLoop(values, lockstep=lockstep, wall=0.0)
+        loop.on_reference(reference(T0, 0.0), T0)
+        state(loop, T0, 0.0)
+        assert loop.enabled is enabled

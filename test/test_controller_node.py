@@ -48,7 +48,8 @@ class Harness:
 
     def __init__(self, context: rclpy.Context, sim_time: bool = True, **params) -> None:
         overrides = [Parameter('use_sim_time', value=sim_time),
-                     Parameter('filter_cutoff_hz', value=0.0)]
+                     Parameter('filter_cutoff_hz', value=0.0),
+                     Parameter('autostart_settle', value=0.0)]
         overrides += [Parameter(name, value=value) for name, value in params.items()]
         self.controller = ControllerNode(context=context, parameter_overrides=overrides)
         self.driver = rclpy.create_node('driver', context=context)

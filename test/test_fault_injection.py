@@ -131,13 +131,18 @@ def start_closed_loop(graph: Graph, mode: str, tag: str = '') -> NodeProc:
         # while the graph's discovery still delays messages), and once the controller says
         # it could: the observer's own link to the simulator may come up before the
         # controller's (200 states here, none there yet).
+        # A refusal for a state gone stale between the diagnostics and the call (a busy
+        # machine) is asked again, up to three times; any other refusal fails the test.
         seen = len(graph.obs.states)
         graph.obs.wait_for(lambda: len(graph.obs.states) > seen + 200, 'joint states',
                            30.0, graph.live())
-        graph.obs.wait_diag(lambda v: v.get('ready_to_enable') == 'True', 'ready to enable',
-                            after=len(graph.obs.diagnostics), timeout=30.0,
-                            procs=graph.live())
-        response = graph.obs.enable(True)
+        for _ in range(3):
+            graph.obs.wait_diag(lambda v: v.get('ready_to_enable') == 'True',
+                                'ready to enable', after=len(graph.obs.diagnostics),
+                                timeout=30.0, procs=graph.live())
+            response = graph.obs.enable(True)
+            if response.success or 'no fresh joint state' not in response.message:
+                break
         assert response.success, response.message
     return sim
 
@@ -583,7 +588,7 @@ def case_corrupt_bag(bag: Path, workdir: Path, env: dict[str, str]) -> dict:
 # -- the pure method the node uses ---------------------------------------------------------
 
 def test_trip_latches_fault_only_when_enabled():
-    sup = SafetySupervisor({'autostart': True})
+    sup = SafetySupervisor({'autostart': True, 'autostart_settle': 0.0})
     assert not sup.trip(STATE_STALLED, 'no data')          # DISABLED: nothing to fault
     sup.on_reference(0.75, 0.0, 0.0, 1.0, 1.0)
     sup.on_joint_state(['knee'], [0.7], [0.0], [0.0], 1.0, 1.0)

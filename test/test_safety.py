@@ -45,6 +45,10 @@ def events(sup):
     return out
 
 
+AUTOSTART_AT_ONCE = {'autostart': True, 'autostart_settle': 0.0}
+"""Autostart on the first valid state and reference (lock-step, or the runner's runs)."""
+
+
 # --- parameters -------------------------------------------------------------------------
 
 def test_every_safety_param_has_unit_range_and_description():
@@ -52,7 +56,7 @@ def test_every_safety_param_has_unit_range_and_description():
     assert names == {'state_timeout', 'position_margin', 'soft_limit_margin', 'k_position',
                      'k_velocity', 'max_velocity', 'max_reference_velocity',
                      'reference_margin', 'max_position_step', 'autostart',
-                     'reference_stamp_window', 'reference_timeout'}
+                     'autostart_settle', 'reference_stamp_window', 'reference_timeout'}
     for spec in SAFETY_PARAMS:
         assert spec.description
         assert spec.check(spec.default) == spec.default
@@ -293,7 +297,7 @@ def test_if_enable_false_then_disabled_and_zero():
 
 
 def test_if_autostart_then_enabled_on_first_valid_state_and_reference_only_once():
-    sup = SafetySupervisor({'autostart': True})
+    sup = SafetySupervisor(AUTOSTART_AT_ONCE)
     assert sup.gate(1.0, 0.0) == (0.0, SafetyState.DISABLED)   # no data yet: no fault
     feed(sup, float('nan'), 0.001)
     assert sup.state is SafetyState.DISABLED
@@ -329,8 +333,34 @@ def test_estop_press_release_enable_sequence():
     assert sup.counts()['faults']['estop'] == 1
 
 
-def test_if_estop_is_pressed_while_disabled_then_autostart_is_cancelled():
+def test_autostart_waits_for_a_steady_stream_and_a_gap_restarts_the_wait():
+    # Default autostart_settle 1 s with state_timeout 10 ms: enable only after 1 s of valid
+    # joint states with no gap over 5 ms; one 6 ms gap starts the second over.
     sup = SafetySupervisor({'autostart': True})
+    now = 0.0
+    sup.on_reference(1.0, 0.0, 0.0, now, now)
+    for _ in range(500):
+        now += PERIOD
+        feed(sup, 1.0, now)
+        sup.on_reference(1.0, 0.0, 0.0, now, now)
+    assert sup.state is SafetyState.DISABLED
+    assert 'steady for 0.49' in sup.diagnostics(now).message
+    now += 0.006                                    # a gap: 6 ms > state_timeout / 2
+    gap_end = now
+    feed(sup, 1.0, now)
+    while now < gap_end + 0.9995:
+        now += PERIOD
+        feed(sup, 1.0, now)
+        sup.on_reference(1.0, 0.0, 0.0, now, now)
+    assert sup.state is SafetyState.DISABLED        # 0.999 s since the gap
+    now += PERIOD
+    feed(sup, 1.0, now)
+    assert sup.state is SafetyState.ENABLED
+    assert 'after 1 s of steady joint states' in events(sup)[-1].message
+
+
+def test_if_estop_is_pressed_while_disabled_then_autostart_is_cancelled():
+    sup = SafetySupervisor(AUTOSTART_AT_ONCE)
     sup.set_estop(True, 0.0)
     sup.set_estop(False, 0.0)
     feed(sup, 1.0, 0.001)
@@ -540,7 +570,7 @@ def test_if_reference_steps_once_then_one_refusal_and_the_new_stream_is_accepted
 
 
 def test_if_position_jumps_within_the_range_then_expect_rejection_and_fault():
-    sup = SafetySupervisor({'autostart': True})
+    sup = SafetySupervisor(AUTOSTART_AT_ONCE)
     assert sup.on_reference(1.0, 0.0, 0.0, 1.000, 1.000) is None
     assert isinstance(sup.on_joint_state(['knee'], [1.0], [0.0], [], 1.000, 1.000), JointSample)
     moved = sup.on_joint_state(['knee'], [1.003], [0.0], [], 1.001, 1.001)
@@ -642,7 +672,7 @@ def test_a_law_or_joint_change_is_refused_while_enabled_only():
 
 
 def test_a_reference_before_the_clock_started_counts_from_its_start():
-    sup = SafetySupervisor({'autostart': True})
+    sup = SafetySupervisor(AUTOSTART_AT_ONCE)
     assert sup.on_reference(1.0, 0.0, 0.0, 1.0, 0.0) is None     # sim time not started
     feed(sup, 1.0, 1.0)
     assert sup.state is SafetyState.ENABLED

@@ -255,6 +255,9 @@ def node_specs(args: argparse.Namespace, scenario, duration: float) -> list[Node
         'controller': {**common, 'autostart': 'true', 'law': args.controller,
                        **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
                           else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT),
+                                # The run is scored from t0 and the simulator starts
+                                # only once the graph is matched: enable at once.
+                                'autostart_settle': '0.0',
                                 **ticks['controller']}),
                        'current_limit': repr(float(scenario.current_limit)),
                        'filter_cutoff_hz': repr(float(scenario.filter_cutoff_hz)),

@@ -89,8 +89,11 @@ class ControlLoop:
         self.lockstep = lockstep
         self.ticks = PendingTicks(lockstep)
         self.controller: Controller = make_controller(values)
+        safety = {name: values[name] for name in SAFETY}
+        if lockstep:
+            safety['autostart_settle'] = 0.0   # one period per state by construction
         self.supervisor = SafetySupervisor(
-            {name: values[name] for name in SAFETY}, joint=str(values['joint_name']),
+            safety, joint=str(values['joint_name']),
             current_limit=float(values['current_limit']),
             period=1.0 / float(values['rate_hz']))
         self.watchdog = StallWatchdog(STALL_CHECK_PERIOD, wall)

@@ -113,6 +113,8 @@ class SafetySupervisor:
         self._sample: JointSample | None = None
         self._last_seen: JointSample | None = None
         self._last_valid_now: float | None = None
+        self._steady_since: float | None = None
+        self._settle = float(merged['autostart_settle'])
         self._last_stamp: float | None = None
         self._state_rejection: Rejection | None = None
         self._reference = ReferenceGuard()
@@ -180,6 +182,9 @@ class SafetySupervisor:
                                          self._max_velocity) or result
         if result.__class__ is JointSample:
             self._sample = result
+            if self._last_valid_now is None or not \
+                    0.0 <= now - self._last_valid_now <= 0.5 * self._timeout:
+                self._steady_since = now   # the first, or after a gap: settle again
             self._last_valid_now = now
             self._last_stamp = result.stamp
             self._state_rejection = None
@@ -340,7 +345,7 @@ class SafetySupervisor:
                 level, message = WARN, f'{message}; {stale}'
         elif state is _DISABLED:
             message = 'disabled: output 0 A until enabled'
-            why = self._not_ready(now)
+            why = self._not_ready(now) or (self._settling(now) if self._autostart else None)
             if why is not None:
                 message += f' (not ready: {why})'
         elif state is _FAULT:
@@ -428,9 +433,20 @@ class SafetySupervisor:
                     f'{self._reference_timeout:g} s){why}')
         return None
 
+    def _settling(self, now: float) -> str | None:
+        """Return why autostart still waits for a steady joint-state stream, or None."""
+        steady = 0.0 if self._steady_since is None else now - self._steady_since
+        if steady >= self._settle:
+            return None
+        return (f'autostart waits for {self._settle:g} s of joint states without a gap '
+                f'over {0.5 * self._timeout:g} s (steady for {steady:.3f} s)')
+
     def _try_autostart(self, now: float) -> None:
-        """Enable once, when ``autostart`` is set and the inputs are ready."""
-        if self._autostart and self._state is _DISABLED and self._not_ready(now) is None:
+        """Enable once: ``autostart`` set, the inputs ready and the stream steady."""
+        if self._autostart and self._state is _DISABLED and self._not_ready(now) is None \
+                and self._settling(now) is None:
             self._autostart = False
             self._state = _ENABLED
-            self._event(OK, 'autostart: enabled on the first valid joint state and reference')
+            settled = f' after {self._settle:g} s of steady joint states' if self._settle else ''
+            self._event(OK, 'autostart: enabled on a valid joint state and reference'
+                        + settled)

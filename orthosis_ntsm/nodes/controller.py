@@ -129,8 +129,9 @@ class ControllerNode(Node):
         self._stall_timer = self.create_timer(
             STALL_CHECK_PERIOD, self._on_stall_check, clock=self._steady)
         clock = 'lock-step (sim time)' if self._lockstep else 'real time'
-        autostart = (' (autostart on the first valid joint state and reference)'
-                     if values['autostart'] else '')
+        settle = float(values['autostart_settle']) if not self._lockstep else 0.0
+        autostart = (f' (autostart on a valid joint state and reference, after {settle:g} s '
+                     'of steady joint states)' if values['autostart'] else '')
         self.get_logger().info(
             f"law {values['law']} at {values['rate_hz']:g} Hz on joint "
             f"{values['joint_name']!r}, {clock}, output {self.supervisor.state.value}"
