@@ -8,8 +8,9 @@ the recipe as written: recorder, trajectory publisher and controller, then the s
 once the recorder logged ``recording`` and the controller ``output DISABLED``. Each start
 runs ``--duration`` seconds after the controller's autostart enabled the output; a
 ``FAULT`` logged by the controller in that time is a spurious fault (nothing was wrong but
-the machine). Per start it reports the fault, the longest gap between joint states as the
-recorder received them, and when it came. A bare 1 kHz loop runs beside the recipe, on its
+the machine). Per start it reports the fault, the longest gap between the simulator's
+joint-state stamps and when it came, the oldest state the controller's law used, and the
+longest gap as the recorder received them. A bare 1 kHz loop runs beside the recipe, on its
 own, for the machine's share of the gaps. Target: no fault in at least 9 of 10 starts.
 
     .venv/bin/python bench/bench_recipe.py [--starts 10] [--duration 60]
@@ -29,6 +30,8 @@ import subprocess
 import sys
 import tempfile
 import threading
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -114,6 +117,11 @@ class Node:
             self.proc.wait()
 
 
+def log_stamp(line: str) -> float:
+    """Return the time [s] of a ROS log line (``[LEVEL] [sec.nsec] [node]: ...``)."""
+    return float(re.search(r'\[(\d+\.\d+)\]', line).group(1))
+
+
 def one_start(index: int, duration: float, workdir: Path) -> dict:
     """Run the recipe once for ``duration`` s after autostart; return what happened."""
     env = localhost_env(os.environ, 60 + index % 30)
@@ -134,23 +142,44 @@ def one_start(index: int, duration: float, workdir: Path) -> dict:
             return row
         prefix, argv = commands[-1]
         nodes[argv[0]] = Node(argv, {**env, **prefix}, ROOT)
-        if controller.wait_for('autostart: enabled', READY_TIMEOUT) is None:
+        enabled = controller.wait_for('autostart: enabled', READY_TIMEOUT)
+        if enabled is None:
             row['error'] = 'autostart did not enable: ' + ' | '.join(controller.lines[-3:])
             return row
+        started = nodes[argv[0]].wait_for('started realtime', 1.0)
+        if started is not None:
+            row['enabled_after_start_s'] = round(log_stamp(enabled) - log_stamp(started), 3)
         fault = controller.wait_for(r'FAULT \(', duration)
         row['fault'] = fault
+        if fault is not None:
+            row['fault_after_enable_s'] = round(log_stamp(fault) - log_stamp(enabled), 3)
     finally:
         for node in reversed(list(nodes.values())):
             node.stop()
-    series = read_series(bag, ['joint_states'])['joint_states']
-    t = series.log_time / 1e9
-    gaps = t[1:] - t[:-1]
+    series = read_series(bag, ['joint_states', 'controller_state'])
+    stamps = series['joint_states'].stamp / 1e9
+    gaps = stamps[1:] - stamps[:-1]
     if len(gaps):
+        # The simulator's view: gaps between the stamps it published (its ticks).
         worst = int(gaps.argmax())
-        row['max_gap_ms'] = round(float(gaps[worst]) * 1e3, 2)
-        row['max_gap_at_s'] = round(float(t[worst] - t[0]), 3)
-        row['gaps_over_15ms'] = int((gaps > 0.015).sum())
-    row['joint_states'] = len(t)
+        row['stamp_gap_max_ms'] = round(float(gaps[worst]) * 1e3, 2)
+        row['stamp_gap_max_at_s'] = round(float(stamps[worst] - stamps[0]), 3)
+    fields = series['controller_state'].fields
+    used = np.isfinite(fields['state_age'])
+    age, tick = fields['state_age'][used], fields['tick_time'][used]
+    if len(age):
+        # The controller's view: how old the state its law used was, tick by tick, in the
+        # first 2 s of data (the graph still settling) and after.
+        early = tick - tick[0] < 2.0
+        row['state_age_max_ms'] = round(float(age.max()) * 1e3, 2)
+        row['state_age_max_at_s'] = round(float(tick[age.argmax()] - tick[0]), 3)
+        row['state_age_p999_ms'] = round(float(np.quantile(age, 0.999)) * 1e3, 2)
+        row['state_age_max_first_2s_ms'] = round(float(age[early].max()) * 1e3, 2)
+        if (~early).any():
+            row['state_age_max_after_2s_ms'] = round(float(age[~early].max()) * 1e3, 2)
+    log = series['joint_states'].log_time / 1e9
+    row['recorder_gap_max_ms'] = round(float((log[1:] - log[:-1]).max()) * 1e3, 2)
+    row['joint_states'] = len(stamps)
     return row
 
 

@@ -463,3 +463,20 @@ class Observer(SpunNode):
         self.wait_for(self.params.services_are_ready, 'parameter services')
         result = self.call(self.params.get_parameters([name]), f'get {name}')
         return parameter_value_to_python(result.values[0])
+
+
+def controller_values_from(params_file: Path, domain_id: int) -> dict[str, object]:
+    """Return the parameters a ControllerNode started with ``--params-file`` has in force."""
+    from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
+    from orthosis_ntsm.nodes.controller import ControllerNode
+    from orthosis_ntsm.ros import params as ros_params
+    ctx = rclpy.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(params_file)], context=ctx,
+               domain_id=domain_id)
+    try:
+        node = ControllerNode(context=ctx)
+        values = ros_params.read(node, CONTROLLER_SPECS)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return values

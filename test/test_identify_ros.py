@@ -14,16 +14,13 @@ import subprocess
 import sys
 
 import pytest
-import rclpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import conftest  # noqa: E402
 from identify_helpers import check_bound, relative_errors  # noqa: E402
 from identify_helpers import scenario_text, TOLERANCE, truth  # noqa: E402
-from orthosis_ntsm.ros import params as ros_params  # noqa: E402
-from orthosis_ntsm.core.node_params import CONTROLLER_SPECS  # noqa: E402
-from orthosis_ntsm.nodes.controller import ControllerNode  # noqa: E402
+from ros_helpers import controller_values_from  # noqa: E402
 from orthosis_sim.scenario import load_scenario  # noqa: E402
 
 pytestmark = [pytest.mark.ros]
@@ -91,15 +88,7 @@ def test_the_parameter_file_of_a_lockstep_run_loads_in_a_live_controller(runs, t
     folder, _scenario = runs['clean']
     identify_json(folder, '--out', tmp_path / 'report')
     path = tmp_path / 'report' / 'ntsm_identified.yaml'
-    ctx = rclpy.Context()
-    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=ctx,
-               domain_id=next(conftest._DOMAIN_IDS))
-    try:
-        node = ControllerNode(context=ctx)
-        values = ros_params.read(node, CONTROLLER_SPECS)
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    values = controller_values_from(path, next(conftest._DOMAIN_IDS))
     import yaml
     wanted = yaml.safe_load(path.read_text())['/**']['ros__parameters']
     assert {key: values[key] for key in wanted} == wanted

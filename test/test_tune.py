@@ -9,13 +9,13 @@ import io
 import json
 
 import pytest
-import rclpy
 import yaml
 
 from orthosis_ntsm.analysis.sweep_spec import build_runs, load_spec
 from orthosis_ntsm.analysis.tune import cost, error_of, TUNE_KEYS, tune_spec, WEIGHTS
 from orthosis_ntsm.cli import tune as tune_cli
 from orthosis_sim.closed_loop import simulate
+from ros_helpers import controller_values_from
 
 SPEC = {'scenarios': ['dummy'], 'laws': ['pd'], 'duration': 0.5,
         'samples': {'n': 2, 'seed': 3, 'plant.inertia': {'relative': 0.3}},
@@ -60,19 +60,8 @@ def test_no_more_gain_sets_than_the_budget(tuned):
 
 
 def test_gains_file_loads_into_the_controller_node(tuned, ros_env):
-    from orthosis_ntsm.core.node_params import CONTROLLER_SPECS
-    from orthosis_ntsm.nodes.controller import ControllerNode
-    from orthosis_ntsm.ros import params as ros_params
     _, out, result = tuned
-    ctx = rclpy.Context()
-    rclpy.init(args=['--ros-args', '--params-file', str(out / 'gains.yaml')], context=ctx,
-               domain_id=int(ros_env['ROS_DOMAIN_ID']))
-    try:
-        node = ControllerNode(context=ctx)
-        values = ros_params.read(node, CONTROLLER_SPECS)
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    values = controller_values_from(out / 'gains.yaml', int(ros_env['ROS_DOMAIN_ID']))
     assert values['law'] == 'pd'
     assert {k: values[k] for k in result['gains']} == result['gains']
 
