@@ -77,7 +77,7 @@
     reference_timeout: 0.1
     # enable once, when a valid joint state and reference are in; true or false; read at start only
     autostart: false
-    # real time: autostart waits until joint states have come this long with no gap over half of state_timeout (a new graph settles); lock-step: not used [s]; [0, 60] s; read at start only
+    # real time: autostart waits until joint states have come this long with no gap over state_timeout (a new graph settles); lock-step: not used [s]; [0, 60] s; read at start only
     autostart_settle: 1.0
     # rate of /diagnostics (steady clock, so it keeps going when sim time stops) [Hz]; [0.1, 100] Hz
     diagnostics_rate_hz: 5.0

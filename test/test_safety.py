@@ -335,7 +335,7 @@ def test_estop_press_release_enable_sequence():
 
 def test_autostart_waits_for_a_steady_stream_and_a_gap_restarts_the_wait():
     # Default autostart_settle 1 s with state_timeout 10 ms: enable only after 1 s of valid
-    # joint states with no gap over 5 ms; one 6 ms gap starts the second over.
+    # joint states with no gap the watchdog would fault on; one 11 ms gap starts it over.
     sup = SafetySupervisor({'autostart': True})
     now = 0.0
     sup.on_reference(1.0, 0.0, 0.0, now, now)
@@ -345,7 +345,10 @@ def test_autostart_waits_for_a_steady_stream_and_a_gap_restarts_the_wait():
         sup.on_reference(1.0, 0.0, 0.0, now, now)
     assert sup.state is SafetyState.DISABLED
     assert 'steady for 0.49' in sup.diagnostics(now).message
-    now += 0.006                                    # a gap: 6 ms > state_timeout / 2
+    now += 0.0099                                   # 9.9 ms: within state_timeout
+    feed(sup, 1.0, now)
+    assert 'steady for 0.50' in sup.diagnostics(now).message
+    now += 0.011                                    # a gap: 11 ms > state_timeout
     gap_end = now
     feed(sup, 1.0, now)
     while now < gap_end + 0.9995:

@@ -183,7 +183,7 @@ class SafetySupervisor:
         if result.__class__ is JointSample:
             self._sample = result
             if self._last_valid_now is None or not \
-                    0.0 <= now - self._last_valid_now <= 0.5 * self._timeout:
+                    0.0 <= now - self._last_valid_now <= self._timeout:
                 self._steady_since = now   # the first, or after a gap: settle again
             self._last_valid_now = now
             self._last_stamp = result.stamp
@@ -439,7 +439,7 @@ class SafetySupervisor:
         if steady >= self._settle:
             return None
         return (f'autostart waits for {self._settle:g} s of joint states without a gap '
-                f'over {0.5 * self._timeout:g} s (steady for {steady:.3f} s)')
+                f'over state_timeout {self._timeout:g} s (steady for {steady:.3f} s)')
 
     def _try_autostart(self, now: float) -> None:
         """Enable once: ``autostart`` set, the inputs ready and the stream steady."""

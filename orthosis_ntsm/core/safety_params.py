@@ -48,7 +48,7 @@ SAFETY_PARAMS: tuple[ParamSpec, ...] = (
               'enable once, when a valid joint state and reference are in', read_only=True),
     ParamSpec('autostart_settle', 1.0, 's',
               'real time: autostart waits until joint states have come this long with no '
-              'gap over half of state_timeout (a new graph settles); lock-step: not used',
+              'gap over state_timeout (a new graph settles); lock-step: not used',
               low=0.0, high=60.0, read_only=True),
 )
 """Safety parameters; the controller node declares them next to CONTROLLER_PARAMS."""
