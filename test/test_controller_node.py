@@ -527,3 +527,25 @@ def test_enabled_without_commands_says_error(make_harness):
     harness.spin_until(silent_error, 'ERROR for a silent enabled output')
     assert controller.supervisor.state is SafetyState.ENABLED
     assert harness.commands == []
+
+
+def test_real_time_autostart_waits_for_a_steady_stream(make_harness):
+    # A new graph's start-up gaps: states, a 120 ms gap (over state_timeout 50 ms), states
+    # again. Autostart enables only autostart_settle (0.3 s) after the gap, never on the
+    # first state; until then the diagnostics say what it waits for.
+    harness = make_harness(law='p', sim_time=False, autostart=True, state_timeout=0.05,
+                           autostart_settle=0.3)
+    feeder = Feeder(harness)
+    supervisor = harness.controller.supervisor
+    harness.spin_until(lambda: 'autostart waits' in
+                       harness.controller.diagnostics_message().status[0].message,
+                       'diagnostics saying what autostart waits for')
+    assert supervisor.state is SafetyState.DISABLED
+    feeder.mode = 'off'
+    stopped = time.monotonic()
+    harness.spin_until(lambda: time.monotonic() - stopped > 0.12, 'a 120 ms gap')
+    feeder.mode = 'knee'
+    resumed = time.monotonic()
+    harness.spin_until(lambda: supervisor.state is SafetyState.ENABLED, 'autostart', 10.0)
+    assert time.monotonic() - resumed >= 0.3
+    harness.spin_until(lambda: harness.commands and harness.commands[-1] != 0.0, 'output')

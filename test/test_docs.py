@@ -82,6 +82,21 @@ def test_readme_lists_every_executable():
     assert sorted(set(scripts) - rows) == []
 
 
+def test_bench_recipe_reads_the_readmes_hand_run_recipe():
+    # bench/bench_recipe.py runs the recipe as the README writes it: four node commands,
+    # each a console script, the simulator last.
+    import sys
+    sys.path.insert(0, str(REPO_ROOT / 'bench'))
+    from bench_recipe import recipe
+    setup_text = (REPO_ROOT / 'setup.py').read_text(encoding='utf-8')
+    scripts = set(re.findall(r"^\s+'(\w+) = [\w.]+:main',$", setup_text, re.MULTILINE))
+    commands = recipe(README)
+    assert [argv[0] for _, argv in commands] == [
+        'bag_recorder', 'trajectory_publisher', 'ntsm_controller', 'orthosis_sim']
+    assert all(argv[0] in scripts and '--ros-args' in argv for _, argv in commands)
+    assert 'runs/manual' in commands[0][1]           # the folder the bench replaces
+
+
 def test_readme_quick_start_commands_exist():
     readme = README.read_text(encoding='utf-8')
     makefile = (REPO_ROOT / 'Makefile').read_text(encoding='utf-8')
