@@ -161,6 +161,13 @@ def main(argv: list[str] | None = None) -> int:
                           and r['warn_state'] == 'ENABLED' and r['warn_level'] >= 1,
                           f"autostart waits ({r['idle_state']}), ~/enable refused, enabled "
                           f"then WARN level {r['warn_level']}: {r['warn_message'][:70]}"))
+    bench.case('a 150 ms gap in the first joint states of an autostarted controller',
+               cases.case_startup_gap,
+               lambda r: (r['enabled_after_resume_s'] >= r['settle']
+                          and r['states_before'] == ['DISABLED']
+                          and r['faults_before_enable'] == 0,
+                          f"DISABLED through the gap, enabled {r['enabled_after_resume_s']:.2f} s "
+                          f"after it (autostart_settle {r['settle']:g} s), no fault"))
     rows = bench.case('bad orthosis_experiment input', cases.case_bad_cli,
                       lambda r: (True, f'{len(r)} inputs'))
     bench.rows.pop()

@@ -451,6 +451,32 @@ def case_use_sim_time_at_run_time(env: dict[str, str], workdir: Path) -> dict:
                 'fault': obs.last_diag().get('last_fault_reason')}
 
 
+def case_startup_gap(env: dict[str, str], workdir: Path, settle: float = 0.5) -> dict:
+    """A gap in the first joint states of an autostarted real-time controller."""
+    graph = Graph(env, workdir)
+    obs = graph.obs
+    try:
+        graph.start('ntsm_controller', {'use_sim_time': False, 'autostart': True,
+                                        'state_timeout': 0.05, 'autostart_settle': settle,
+                                        'reference_stamp_window': 30.0})
+        obs.start_feeding('knee')
+        obs.wait_for(lambda: obs.fed_as.get('knee', 0) > 100, 'states before the gap', 30.0,
+                     graph.live())
+        mark = len(obs.diagnostics)
+        obs.feed('off', 150)                    # 150 ms without data: a start-up gap
+        resumed = time.monotonic()
+        enabled = obs.wait_diag(lambda v: v.get('state') == 'ENABLED', 'autostart', after=mark,
+                                timeout=30.0, procs=graph.live())
+        took = time.monotonic() - resumed
+        states = [values.get('state') for _t, values, _m in obs.diagnostics[mark:]]
+        return {'enabled_after_resume_s': took, 'settle': settle,
+                'states_before': sorted(set(states[:states.index('ENABLED')])),
+                'enable_message': enabled['_message'],
+                'faults_before_enable': int(enabled.get('faults.stale_state', '0'))}
+    finally:
+        graph.close()
+
+
 BAD_CLI_INPUTS = (
     ('--param lamda:=3 (misspelt)', ['--param', 'lamda:=3'], "did you mean 'lambda'"),
     ('--param lambda:=-5 (out of range)', ['--param', 'lambda:=-5'], 'must lie in'),
@@ -678,6 +704,16 @@ def test_use_sim_time_refused_at_run_time(ros_env, tmp_path):
     # Frozen ticks would send no command at all; a loaded machine may still fault the output
     # (stale_state), which then goes on at 0 A on the wall clock.
     assert r['commands_per_s'] > 20, r
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_start_up_gap_delays_autostart_instead_of_faulting(ros_env, tmp_path):
+    # Started by hand, the controller autostarted on the first state and a start-up gap
+    # then tripped the watchdog; now it enables only autostart_settle after the last gap.
+    r = case_startup_gap(ros_env, tmp_path)
+    assert r['enabled_after_resume_s'] >= r['settle'], r
+    assert r['states_before'] == ['DISABLED'] and r['faults_before_enable'] == 0, r
 
 
 @pytest.mark.ros
