@@ -120,6 +120,11 @@ def test_short_lockstep_run_leaves_bag_and_manifest(tmp_path, ros_env):
                           capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert done.returncode == 0, done.stdout + done.stderr
     assert 'metrics:' in done.stdout and 't = 1 s / 2 s' in done.stdout
+    # The metrics the runner prints are orthosis_score's for the run (one scorer).
+    from orthosis_ntsm.analysis.score import score_bag
+    scores = score_bag(out)[1]
+    assert (f"max |e| = {scores['max_error']:.4f} rad, RMS e = {scores['rms_error']:.4f} rad, "
+            f"RMS current = {scores['rms_current']:.3f} A") in done.stdout
     manifest = json.loads((out / 'manifest.json').read_text())
     for name in MANIFEST_FIELDS:
         assert name in manifest, name

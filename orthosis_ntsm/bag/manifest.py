@@ -16,7 +16,7 @@ import json
 import math
 from pathlib import Path
 import subprocess
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import orthosis_ntsm
 from orthosis_ntsm.core.params import CONTROLLER_PARAMS, defaults
@@ -210,33 +210,3 @@ def recorded_windows(manifest: Mapping[str, Any]) -> list[tuple[float, float, st
 def time_origin(manifest: Mapping[str, Any]) -> float | None:
     """Return the simulator's time_origin [s] of the run, or None."""
     return number(node_params(manifest, SIM_NODE).get('time_origin'))
-
-
-def summary(bag: Path, scenario: Any) -> dict[str, Any]:
-    """Return the tracking metrics of the run in ``bag`` (from the bag helper and metrics)."""
-    from orthosis_ntsm.bag.reader import read_series
-    from orthosis_ntsm.core.metrics import tracking_metrics
-    import numpy as np
-
-    series = read_series(bag, ['joint_states', 'reference', 'current_command'])
-    joint, ref, cmd = series['joint_states'], series['reference'], series['current_command']
-    t = joint.stamp
-    theta_d = np.interp(t, ref.stamp, ref.fields['position'])
-    e = theta_d - joint.fields['position']
-    current = cmd.fields['data']
-    t_cmd = np.linspace(t[0], t[-1], len(current)) if len(current) else t[:0]
-    metrics = tracking_metrics(t, e, np.interp(t, t_cmd, current), windows=scenario.windows)
-    return metrics
-
-
-def print_summary(bag: Path, scenario: Any, log: Callable[[str], None]) -> dict | None:
-    """Print max/RMS error and RMS current of the run; return the metrics or None."""
-    try:
-        metrics = summary(bag, scenario)
-    except Exception as exc:  # the summary is a courtesy: never fail a finished run on it
-        log(f'no metrics summary: {type(exc).__name__}: {exc}')
-        return None
-    log(f'metrics: max |e| = {metrics["max_error"]:.4f} rad, RMS e = '
-        f'{metrics["rms_error"]:.4f} rad, RMS current = {metrics["rms_current"]:.3f} A, '
-        f'peak current = {metrics["peak_current"]:.3f} A')
-    return metrics

@@ -24,7 +24,7 @@ import os
 from pathlib import Path
 import random
 import sys
-from typing import Sequence
+from typing import Callable, Sequence
 
 from orthosis_ntsm.bag import manifest as runner_manifest
 from orthosis_ntsm.cli.common import run_tool
@@ -324,8 +324,23 @@ def run(args: argparse.Namespace) -> int:
     runner_manifest.write(args.out / runner_manifest.FILE_NAME, manifest)
     _log(f'wrote {args.out / runner_manifest.FILE_NAME}')
     if code == 0:
-        runner_manifest.print_summary(args.out / 'bag', scenario, _log)
+        print_summary(args.out, _log)
     return code
+
+
+def print_summary(out: Path, log: Callable[[str], None]) -> dict | None:
+    """Print the run's max/RMS error and currents as orthosis_score scores them."""
+    from orthosis_ntsm.analysis.score import score_bag
+
+    try:
+        _, metrics = score_bag(out)
+    except Exception as exc:  # the summary is a courtesy: never fail a finished run on it
+        log(f'no metrics summary: {type(exc).__name__}: {exc}')
+        return None
+    log(f'metrics: max |e| = {metrics["max_error"]:.4f} rad, RMS e = '
+        f'{metrics["rms_error"]:.4f} rad, RMS current = {metrics["rms_current"]:.3f} A, '
+        f'peak current = {metrics["peak_current"]:.3f} A (orthosis_score {out})')
+    return metrics
 
 
 def check_bag(bag: Path, mode: str, manifest: dict) -> int:
