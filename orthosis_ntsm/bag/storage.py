@@ -3,8 +3,10 @@
 """
 The storage files of a rosbag2 bag, scanned into raw messages per connection.
 
-MCAP files are walked record by record (chunk CRCs checked, zstd and lz4 chunks
-decompressed), so a file whose writer was killed is read up to its last complete chunk.
+MCAP files are read with the ``mcap`` library's stream reader (chunk CRCs checked, zstd
+and lz4 chunks decompressed), so a file whose writer was killed is read up to its last
+complete chunk; a chunk's messages are taken by its message indexes when they cover it
+(the fast path), else record by record.
 sqlite3 databases are read with the standard library; one with a hot journal or a WAL
 file is read from a private copy, so the bag itself is never modified. Used by
 :mod:`orthosis_ntsm.bag.reader`; every error is a BagError naming the file.
@@ -18,21 +20,22 @@ from pathlib import Path
 import shutil
 import sqlite3
 import struct
-import sys
 import tempfile
 from typing import Any
-from zlib import crc32
+
+from mcap.exceptions import EndOfFile, McapError
+from mcap.records import Channel as McapChannel
+from mcap.records import Chunk, DataEnd, Footer, Message, MessageIndex, Schema, Statistics
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream, StreamReader
+import numpy as np
 
 from orthosis_ntsm.errors import BagError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 SQLITE_MAGIC = b'SQLite format 3\x00'
 
-_RECORD = struct.Struct('<BQ')
-_MESSAGE = struct.Struct('<HIQQ')
-_CHUNK = struct.Struct('<QQQI')
-_U16 = struct.Struct('<H')
-_U32 = struct.Struct('<I')
+TYPE_HASH_KEY = 'topic_type_hash'
+"""MCAP channel metadata key of the topic's type hash (RIHS01_<hex>), as rosbag2 writes it."""
 
 
 @dataclass
@@ -43,6 +46,7 @@ class Channel:
     msgtype: str
     qos: str
     keep: bool
+    type_hash: str = ''
     count: int = 0
     start_ns: int = 2**63 - 1
     end_ns: int = 0
@@ -67,154 +71,197 @@ class RawBag:
     complete: bool = True
     channels: dict[tuple[int, int], Channel] = field(default_factory=dict)
     data_end: bool = False
-    sinks: dict[int, tuple[Any, Any]] = field(default_factory=dict)
+    sinks: dict[int, Channel] = field(default_factory=dict)
+    """MCAP channel id -> its channel, in the file being read."""
 
     def fail(self, problem: str) -> BagError:
         """Return a BagError naming the bag."""
         return BagError(f'{self.label}: {problem}')
 
 
-def _string(buf: bytes, pos: int) -> tuple[str, int]:
-    (size,) = _U32.unpack_from(buf, pos)
-    end = pos + 4 + size
-    if end > len(buf):
-        raise ValueError('string runs past its record')
-    return buf[pos + 4:end].decode(), end
+def _add_channel(raw: RawBag, index: int, record: McapChannel, schemas: dict[int, str],
+                 wanted: Callable[[str], bool] | None, keep: bool) -> None:
+    """Register an MCAP channel record (once; a repeated one must name the same topic)."""
+    if record.message_encoding != 'cdr':
+        raise ValueError(f'channel {record.topic} has encoding '
+                         f'{record.message_encoding!r}, not cdr')
+    known = raw.channels.get((index, record.id))
+    if known is None:
+        channel = Channel(record.topic, schemas.get(record.schema_id, ''),
+                          record.metadata.get('offered_qos_profiles', ''),
+                          keep and (wanted is None or wanted(record.topic)),
+                          type_hash=record.metadata.get(TYPE_HASH_KEY, ''))
+        raw.channels[(index, record.id)] = channel
+        raw.sinks[record.id] = channel
+    elif known.topic != record.topic:
+        raise ValueError(f'channel {record.id} redefined as {record.topic}')
 
 
-def _channel_record(buf: bytes, pos: int, end: int) -> tuple[int, int, str, str, str]:
-    """Return id, schema id, topic, encoding and offered QoS of an MCAP channel record."""
-    cid, schema_id = struct.unpack_from('<HH', buf, pos)
-    topic, pos = _string(buf, pos + 4)
-    encoding, pos = _string(buf, pos)
-    (size,) = _U32.unpack_from(buf, pos)
-    pos += 4
-    stop = pos + size
-    qos = ''
-    while pos < stop:
-        key, pos = _string(buf, pos)
-        value, pos = _string(buf, pos)
-        if key == 'offered_qos_profiles':
-            qos = value
-    if stop > end:
-        raise ValueError('channel metadata runs past its record')
-    return cid, schema_id, topic, encoding, qos
+def _add_message(raw: RawBag, record: Message) -> None:
+    channel = raw.sinks.get(record.channel_id)
+    if channel is None:
+        raise ValueError(f'message on unknown channel {record.channel_id}')
+    channel.times.append(record.log_time)
+    if channel.keep:
+        channel.datas.append(record.data)
 
 
-def _walk(buf: bytes, start: int, stop: int, raw: RawBag, file_index: int,
-          schemas: dict[int, str], wanted: Callable[[str], bool] | None, keep: bool,
-          top_level: bool) -> tuple[int, bool]:
+def _indexed(raw: RawBag, data: bytes, indexes: list[MessageIndex]) -> bool:
     """
-    Walk MCAP records in buf[start:stop]; return where it stopped and if a footer came.
+    Take a chunk's messages by its message indexes; return False if they do not cover it.
 
-    At top level a record cut short by the end of the file ends the walk (an unfinished
-    file); inside a chunk it is corruption.
+    The indexes give each message's offset in the decompressed chunk; they are used only
+    when the indexed message records fill the chunk exactly (no channel or schema record
+    in it, no message left out) and each one is a message record on its channel with the
+    indexed log time. Otherwise the caller reads the chunk record by record.
     """
-    pos = start
-    channels = raw.channels
-    sinks = raw.sinks
-    unpack_record = _RECORD.unpack_from
-    unpack_message = _MESSAGE.unpack_from
-    while pos < stop:
-        if pos + 9 > stop:
-            if top_level:
-                return pos, False
-            raise ValueError(f'record header cut at offset {pos}')
-        opcode, length = unpack_record(buf, pos)
-        body = pos + 9
-        end = body + length
-        if end > stop:
-            if top_level:
-                return pos, False
-            raise ValueError(f'record at offset {pos} runs past its chunk')
-        if opcode == 0x05:
-            cid, _, log_time, _ = unpack_message(buf, body)
-            sink = sinks.get(cid)
-            if sink is None:
-                raise ValueError(f'message on unknown channel {cid} at offset {pos}')
-            sink[0](log_time)
-            if sink[1] is not None:
-                sink[1](buf[body + 22:end])
-        elif opcode == 0x06:
-            _chunk(buf, body, end, raw, file_index, schemas, wanted, keep)
-        elif opcode == 0x04:
-            cid, schema_id, topic, encoding, qos = _channel_record(buf, body, end)
-            if encoding != 'cdr':
-                raise ValueError(f'channel {topic} has encoding {encoding!r}, not cdr')
-            known = channels.get((file_index, cid))
-            if known is None:
-                channel = Channel(topic, schemas.get(schema_id, ''), qos,
-                                  keep and (wanted is None or wanted(topic)))
-                channels[(file_index, cid)] = channel
-                sinks[cid] = (channel.times.append,
-                              channel.datas.append if channel.keep else None)
-            elif known.topic != topic:
-                raise ValueError(f'channel {cid} redefined as {topic}')
-        elif opcode == 0x03:
-            (schema_id,) = _U16.unpack_from(buf, body)
-            schemas[schema_id], _ = _string(buf, body + 2)
-        elif opcode == 0x02:
-            if not top_level or buf[end:end + 8] != MCAP_MAGIC:
-                raise ValueError('footer without closing magic')
-            return end + 8, True
-        elif opcode == 0x0F and top_level:
-            raw.data_end = True  # the summary follows: a missing footer means truncation
-        pos = end
-    return pos, False
+    ids = [ix.channel_id for ix in indexes]
+    if not indexes or len(set(ids)) != len(ids) or any(c not in raw.sinks for c in ids):
+        return False
+    pairs = [entry for ix in indexes for entry in ix.records]
+    if not pairs:
+        return False
+    table = np.array(pairs, dtype=np.uint64)
+    offsets = table[:, 1].astype(np.int64)
+    if offsets.min() < 0 or offsets.max() + 31 > len(data):
+        return False
+    buf = np.frombuffer(data, dtype=np.uint8)
+    lengths = _gather_u64(buf, offsets + 1)
+    ends = offsets + 9 + lengths.astype(np.int64)
+    channel_ids = np.repeat(ids,
+                            [len(ix.records) for ix in indexes])
+    if (int(ends.sum() - offsets.sum()) != len(data) or ends.max() > len(data)
+            or np.any(buf[offsets] != 0x05) or np.any(lengths < 22)
+            or np.any(_gather_u64(buf, offsets + 15) != table[:, 0])
+            or np.any((buf[offsets + 9].astype(np.int64)
+                       | (buf[offsets + 10].astype(np.int64) << 8)) != channel_ids)):
+        return False
+    for ix in indexes:
+        mine = np.flatnonzero(channel_ids == ix.channel_id)
+        mine = mine[np.argsort(offsets[mine], kind='stable')]  # file order
+        channel = raw.sinks[ix.channel_id]
+        channel.times.extend(table[mine, 0].astype(np.int64).tolist())
+        if channel.keep:
+            channel.datas.extend(data[start:end] for start, end
+                                 in zip((offsets[mine] + 31).tolist(), ends[mine].tolist()))
+    return True
 
 
-def _chunk(buf: bytes, body: int, end: int, raw: RawBag, file_index: int,
-           schemas: dict[int, str], wanted: Callable[[str], bool] | None, keep: bool) -> None:
-    """Check and walk one MCAP chunk record."""
-    _, _, size, crc = _CHUNK.unpack_from(buf, body)
-    compression, pos = _string(buf, body + 28)
-    (length,) = struct.unpack_from('<Q', buf, pos)
-    pos += 8
-    if pos + length > end:
-        raise ValueError('chunk records run past the chunk')
-    data = buf[pos:pos + length]
-    if compression == 'zstd':
-        if sys.version_info >= (3, 14):
-            from compression import zstd
-        else:
-            from backports import zstd
-        data = zstd.decompress(data)
-    elif compression == 'lz4':
-        from lz4.frame import decompress
-        data = decompress(data)
-    elif compression:
-        raise ValueError(f'unsupported chunk compression {compression!r}')
-    if len(data) != size:
+def _gather_u64(buf: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Return the little-endian uint64 values that start at the byte offsets ``at``."""
+    rows = buf[at[:, None] + np.arange(8)]
+    return rows.copy().view('<u8')[:, 0]
+
+
+def _chunk(raw: RawBag, index: int, chunk: Chunk, indexes: list[MessageIndex],
+           schemas: dict[int, str], wanted: Callable[[str], bool] | None,
+           keep: bool) -> None:
+    """Check (CRC), decompress and read one chunk, by its indexes when they cover it."""
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    if size != chunk.uncompressed_size:
         raise ValueError('chunk size mismatch')
-    if crc and crc32(data) != crc:
-        raise ValueError('chunk CRC mismatch')
-    _walk(data, 0, len(data), raw, file_index, schemas, wanted, keep, top_level=False)
+    if _indexed(raw, stream.read(size) if size else b'', indexes):
+        return
+    records = breakup_chunk(chunk, validate_crc=False)
+    if sum(map(_record_size, records)) != size:
+        raise ValueError('chunk holds records other than schemas, channels and messages')
+    for record in records:
+        _record(raw, index, record, schemas, wanted, keep)
+
+
+def _record_size(record: Any) -> int:
+    """Return the bytes a schema, channel or message record takes (opcode and length too)."""
+    def text(value: str) -> int:
+        return 4 + len(value.encode())
+    if isinstance(record, Message):
+        return 31 + len(record.data)
+    if isinstance(record, McapChannel):
+        return (17 + text(record.topic) + text(record.message_encoding)
+                + sum(text(k) + text(v) for k, v in record.metadata.items()))
+    if isinstance(record, Schema):
+        return 15 + text(record.name) + text(record.encoding) + len(record.data)
+    return 0
+
+
+def _record(raw: RawBag, index: int, record: Any, schemas: dict[int, str],
+            wanted: Callable[[str], bool] | None, keep: bool) -> None:
+    """Take one schema, channel or message record."""
+    if isinstance(record, Message):
+        _add_message(raw, record)
+    elif isinstance(record, McapChannel):
+        _add_channel(raw, index, record, schemas, wanted, keep)
+    elif isinstance(record, Schema):
+        schemas[record.id] = record.name
 
 
 def scan_mcap(file: Path, label: str, index: int, raw: RawBag,
               wanted: Callable[[str], bool] | None, keep: bool) -> None:
-    """Read the messages of one MCAP file, complete or unfinished."""
+    """
+    Read the messages of one MCAP file, complete or unfinished, with the mcap library.
+
+    Its stream reader yields the records in file order; a file that ends inside a record
+    (a killed writer) is read up to the last complete one, so every complete chunk counts.
+    """
     try:
-        buf = file.read_bytes()
+        stream = file.open('rb')
     except OSError as err:
         raise BagError(f'{label}: cannot read ({err})') from None
-    if not buf.startswith(MCAP_MAGIC):
-        raise BagError(f'{label}: not an MCAP file (bad magic)')
     schemas: dict[int, str] = {}
     raw.data_end = False
     raw.sinks = {}
+    footer = False
+    expected: dict[int, int] = {}
+    pending: tuple[Chunk, list[MessageIndex]] | None = None
     try:
-        _, footer = _walk(buf, len(MCAP_MAGIC), len(buf), raw, index, schemas, wanted, keep,
-                          top_level=True)
-    except (ValueError, struct.error, UnicodeDecodeError, OSError) as err:
+        with stream:
+            if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+                raise BagError(f'{label}: not an MCAP file (bad magic)')
+            size = file.stat().st_size
+            records = StreamReader(stream, skip_magic=True, emit_chunks=True).records
+            while True:
+                try:
+                    record = next(records)
+                except StopIteration:
+                    break
+                except (EndOfFile, struct.error, UnicodeDecodeError, ValueError):
+                    if stream.tell() < size:
+                        raise
+                    break  # the file ends inside a record: an unfinished file
+                if isinstance(record, MessageIndex) and pending is not None:
+                    pending[1].append(record)
+                    continue
+                if pending is not None:
+                    _chunk(raw, index, *pending, schemas, wanted, keep)
+                    pending = None
+                if isinstance(record, Chunk):
+                    pending = (record, [])
+                elif isinstance(record, DataEnd):
+                    raw.data_end = True  # the summary follows: no footer means truncation
+                elif isinstance(record, Footer):
+                    footer = stream.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+                    if not footer:
+                        raise ValueError('footer without closing magic')
+                    break
+                elif isinstance(record, Statistics):
+                    expected = record.channel_message_counts
+                elif not raw.data_end:
+                    _record(raw, index, record, schemas, wanted, keep)
+            if pending is not None:
+                _chunk(raw, index, *pending, schemas, wanted, keep)
+    except BagError:
+        raise
+    except (ValueError, struct.error, UnicodeDecodeError, OSError, McapError) as err:
         raise BagError(f'{label}: corrupt MCAP data ({err})') from None
     except Exception as err:  # noqa: B902 - decompressors raise their own error types
         raise BagError(f'{label}: corrupt MCAP chunk ({type(err).__name__}: {err})') from None
     if not footer and raw.data_end:
         raise BagError(f'{label}: truncated: the MCAP summary section is cut short')
-    for (file_index, _), channel in raw.channels.items():
+    for (file_index, cid), channel in raw.channels.items():
         if file_index == index:
             channel.finish()
+            if channel.count < expected.get(cid, 0):
+                raise BagError(f'{label}: corrupt MCAP data ({channel.topic}: '
+                               f'{channel.count} of {expected[cid]} messages read)')
     raw.complete = raw.complete and footer
 
 
@@ -226,12 +273,15 @@ def _sqlite_rows(conn: sqlite3.Connection, label: str, index: int, raw: RawBag,
         raise BagError(f'{label}: not a rosbag2 sqlite3 database (no messages/topics table)')
     columns = {row[1] for row in conn.execute('PRAGMA table_info(topics)')}
     qos_column = 'offered_qos_profiles' if 'offered_qos_profiles' in columns else "''"
-    for cid, topic, msgtype, fmt, qos in conn.execute(
-            f'SELECT id, name, type, serialization_format, {qos_column} FROM topics'):
+    hash_column = 'type_description_hash' if 'type_description_hash' in columns else "''"
+    for cid, topic, msgtype, fmt, qos, type_hash in conn.execute(
+            f'SELECT id, name, type, serialization_format, {qos_column}, {hash_column} '
+            'FROM topics'):
         if fmt != 'cdr':
             raise BagError(f'{label}: topic {topic} has serialization {fmt!r}, not cdr')
         raw.channels[(index, cid)] = Channel(
-            topic, msgtype, qos or '', keep and (wanted is None or wanted(topic)))
+            topic, msgtype, qos or '', keep and (wanted is None or wanted(topic)),
+            type_hash=type_hash or '')
     for (cid, count, start, end) in conn.execute(
             'SELECT topic_id, COUNT(*), MIN(timestamp), MAX(timestamp) FROM messages '
             'GROUP BY topic_id'):
