@@ -15,3 +15,5 @@
     flush_period: 0.5
     # fsync after each flush; true or false; read at start only
     fsync: false
+    # MCAP chunk compression (zstd: about a quarter of the size, for more recorder CPU time); sqlite3 takes none; one of none, zstd; read at start only
+    compression: 'none'

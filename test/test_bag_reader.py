@@ -2,11 +2,17 @@
 # SPDX-License-Identifier: Apache-2.0
 """Tests of the fast bag reader on real bags written here, good and broken."""
 
+from io import BytesIO
 import math
 from pathlib import Path
 import shutil
 import sqlite3
+import struct
 
+from mcap.exceptions import EndOfFile
+from mcap.reader import make_reader
+from mcap.records import Message
+from mcap.stream_reader import StreamReader
 import numpy as np
 import pytest
 
@@ -282,3 +288,58 @@ def test_sqlite_with_wal_is_read_from_a_copy(tmp_path: Path) -> None:
     conn.close()
     assert info.counts['/joint_states'] == 101
     assert series['joint_states'].log_time[0] == 5
+
+
+def test_a_chunk_lost_from_a_closed_mcap_is_corruption(small_mcap: Path) -> None:
+    # A chunk record whose opcode is changed to an unknown one (0x80) is skipped by any
+    # MCAP reader, as the format allows; the file's Statistics record still counts its
+    # messages, so the loss is an error, not a shorter bag.
+    file = small_mcap / 'small.mcap'
+    with file.open('rb') as stream:
+        chunk_indexes = make_reader(stream).get_summary().chunk_indexes
+    assert len(chunk_indexes) >= 2
+    data = bytearray(file.read_bytes())
+    offset = chunk_indexes[1].chunk_start_offset
+    assert data[offset] == 0x06  # a chunk record
+    data[offset] = 0x80
+    file.write_bytes(bytes(data))
+    with pytest.raises(BagError, match=rf'^{small_mcap}.*corrupt.* of \d+ messages read'):
+        bag_info(small_mcap)
+
+
+def library_count(data: bytes) -> int:
+    """Return the messages the mcap library's stream reader yields before the file ends."""
+    count = 0
+    try:
+        for record in StreamReader(BytesIO(data)).records:
+            count += isinstance(record, Message)
+    except (EndOfFile, struct.error):  # the file ends inside a record or a field of one
+        pass
+    return count
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_an_unfinished_mcap_cut_anywhere_reads_what_the_mcap_library_reads(
+        tmp_path: Path, compression: str) -> None:
+    # A killed writer leaves a file that ends anywhere: inside a chunk, between a chunk and
+    # its message indexes, inside those. Every complete chunk is read, as by the library.
+    path = tmp_path / 'bag'
+    bag = BagWriter(path, compression=compression, chunk_size=20_000)
+    bag.open()
+    conns = {t: bag.add_topic('/' + t, CONTRACT[t]) for t in sample_messages(T0, 0)}
+    for i in range(1500):
+        t = T0 + i / RATE
+        for topic, data in sample_messages(t, i).items():
+            bag.write(conns[topic], round(t * 1e9), data)
+    bag.flush()
+    whole = (path / 'bag.mcap').read_bytes()
+    bag.close()
+    counts = set()
+    for cut in np.linspace(200, len(whole), 40).astype(int).tolist():
+        file = tmp_path / f'cut{cut}.mcap'
+        file.write_bytes(whole[:cut])
+        info = bag_info(file)
+        assert not info.complete
+        assert sum(info.counts.values()) == library_count(whole[:cut]), cut
+        counts.add(sum(info.counts.values()))
+    assert len(counts) > 10 and max(counts) == 1500 * len(conns)

@@ -5,6 +5,9 @@
 from pathlib import Path
 
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
+import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
@@ -130,3 +133,65 @@ def test_bad_arguments_are_refused(tmp_path: Path) -> None:
     with pytest.raises(BagError, match='no/such'):
         bag.add_topic('/b', 'no/such/Type')
     bag.close()
+
+
+# Type hashes as ROS 2 Jazzy reports them for its publishers (ros2 topic info -v).
+JAZZY_HASHES = {
+    'sensor_msgs/msg/JointState':
+        'RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e',
+    'std_msgs/msg/Float64':
+        'RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a',
+    'std_msgs/msg/Float64MultiArray':
+        'RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f',
+    'rosgraph_msgs/msg/Clock':
+        'RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564',
+    'diagnostic_msgs/msg/DiagnosticArray':
+        'RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e',
+    'trajectory_msgs/msg/JointTrajectory':
+        'RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e',
+}
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_topics_carry_their_type_hash(tmp_path: Path, storage: str) -> None:
+    # MCAP: channel metadata topic_type_hash (rosbag2 Jazzy's key); sqlite3: the topics
+    # table's type_description_hash; both: metadata.yaml and bag_info.
+    path = tmp_path / 'bag'
+    with BagWriter(path, storage) as bag:
+        for i, msgtype in enumerate(JAZZY_HASHES):
+            bag.add_topic(f'/t{i}', msgtype)
+        bag.add_topic('/given', 'std_msgs/msg/Float64', type_hash='RIHS01_' + 'ab' * 32)
+    expected = {f'/t{i}': h for i, h in enumerate(JAZZY_HASHES.values())}
+    expected['/given'] = 'RIHS01_' + 'ab' * 32
+    if storage == 'mcap':
+        with (path / 'bag.mcap').open('rb') as stream:
+            channels = make_reader(stream).get_summary().channels.values()
+            assert {ch.topic: ch.metadata['topic_type_hash'] for ch in channels} == expected
+    assert bag_info(path).type_hashes == expected
+    meta = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert {t['topic_metadata']['name']: t['topic_metadata']['type_description_hash']
+            for t in meta['topics_with_message_count']} == expected
+
+
+def test_zstd_chunks_are_smaller_and_read_back_equal(tmp_path: Path) -> None:
+    sizes = {}
+    for compression in ('none', 'zstd'):
+        path = tmp_path / compression
+        with BagWriter(path, 'mcap', compression=compression) as bag:
+            write_contract(bag, 2000)
+        file = path / f'{compression}.mcap'
+        sizes[compression] = file.stat().st_size
+        with file.open('rb') as stream:
+            chunks = [r for r in StreamReader(stream, emit_chunks=True).records
+                      if isinstance(r, Chunk)]
+        assert {c.compression for c in chunks} == {'' if compression == 'none' else 'zstd'}
+    assert sizes['zstd'] < 0.5 * sizes['none']
+    plain, packed = read_series(tmp_path / 'none'), read_series(tmp_path / 'zstd')
+    for topic, series in plain.items():
+        np.testing.assert_array_equal(series.log_time, packed[topic].log_time)
+        for name, values in series.fields.items():
+            np.testing.assert_array_equal(values, packed[topic].fields[name])
+    with pytest.raises(ParameterError, match='compression .zstd. needs storage mcap'):
+        BagWriter(tmp_path / 'db', 'sqlite3', compression='zstd')
+    with pytest.raises(ParameterError, match='compression must be one of'):
+        BagWriter(tmp_path / 'x', compression='lz4')

@@ -8,12 +8,17 @@ import subprocess
 import sys
 import time
 
+from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
+import yaml
 
 from orthosis_ntsm.bag.reader import bag_info, read_series
+from orthosis_ntsm.cli.recover import recover
 from orthosis_ntsm.errors import BagError
 
 rclpy = pytest.importorskip('rclpy')
@@ -135,9 +140,11 @@ def test_clean_close_on_signal(ros_env, tmp_path: Path, sig: int, storage: str,
 
 
 @pytest.mark.slow
-def test_sigkill_keeps_data_up_to_one_second_before(ros_env, tmp_path: Path) -> None:
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_sigkill_keeps_data_up_to_one_second_before(ros_env, tmp_path: Path,
+                                                    compression: str) -> None:
     out = tmp_path / 'bag'
-    proc = start_recorder(ros_env, out, 'current_command')
+    proc = start_recorder(ros_env, out, '--compression', compression, 'current_command')
     pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']))
     try:
         deadline = time.monotonic() + TIMEOUT
@@ -164,6 +171,59 @@ def test_sigkill_keeps_data_up_to_one_second_before(ros_env, tmp_path: Path) -> 
     assert np.array_equal(data, np.arange(len(data), dtype=float))
     sent_before = sum(1 for t in sent_ns if t <= kill_ns - 1e9)
     assert len(data) >= sent_before
+    assert chunk_compressions(out / 'bag.mcap') == {'' if compression == 'none' else 'zstd'}
+    whole = recover(out, tmp_path / 'whole')
+    assert whole.complete and whole.counts == {'/current_command': len(data)}
+    assert np.array_equal(
+        read_series(tmp_path / 'whole', ['current_command'])['current_command'].fields['data'],
+        data)
+    assert chunk_compressions(tmp_path / 'whole' / 'whole.mcap') == \
+        chunk_compressions(out / 'bag.mcap')
+
+
+def chunk_compressions(file: Path) -> set[str]:
+    """Return the compressions of the complete chunks of an MCAP file (the mcap library)."""
+    found = set()
+    with file.open('rb') as stream:
+        try:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    found.add(record.compression)
+        except EndOfFile:  # an unfinished file ends inside a record
+            pass
+    return found
+
+
+def test_channels_carry_the_type_hash_ros_reports(ros_env, tmp_path: Path) -> None:
+    # rosbag2 Jazzy writes MCAP channel metadata topic_type_hash: RIHS01_<hex>, the hash the
+    # publishers report in the graph (ros2 topic info -v), and type_description_hash in
+    # metadata.yaml.
+    out = tmp_path / 'bag'
+    proc = start_recorder(ros_env, out)
+    pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        pubs.wait_matched(proc)
+        reported = {topic: str(pubs.node.get_publishers_info_by_topic(topic)[0].topic_type_hash)
+                    for topic in ('/joint_states', '/current_command')}
+        pubs.publish(0)
+        wait_recorded(out, '/current_command', 1, proc)
+        wait_recorded(out, '/joint_states', 1, proc)
+        output = stop(proc, signal.SIGINT)
+    finally:
+        pubs.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, output
+    assert all(value.startswith('RIHS01_') for value in reported.values()), reported
+    with (out / 'bag.mcap').open('rb') as stream:
+        channels = make_reader(stream).get_summary().channels.values()
+        written = {ch.topic: ch.metadata.get('topic_type_hash') for ch in channels}
+    assert written == reported
+    meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert {t['topic_metadata']['name']: t['topic_metadata']['type_description_hash']
+            for t in meta['topics_with_message_count']} == reported
+    assert bag_info(out).type_hashes == reported
 
 
 def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> None:

@@ -17,7 +17,7 @@ message starts with the bag's path.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +64,8 @@ class BagInfo:
     end_ns: int
     qos: dict[str, str]
     complete: bool
+    type_hashes: dict[str, str] = field(default_factory=dict)
+    """Topic -> its type's RIHS01 hash as recorded ('' if the bag has none)."""
 
 
 def _load_metadata(label: str, folder: Path) -> dict[str, Any] | None:
@@ -194,9 +196,11 @@ def bag_info(path: str | Path) -> BagInfo:
     topics: dict[str, str] = {}
     counts: dict[str, int] = {}
     qos: dict[str, str] = {}
+    hashes: dict[str, str] = {}
     start, end = 2**63 - 1, 0
     for name, channels in _topics_by_name(raw).items():
         topics[name] = channels[0].msgtype
+        hashes[name] = channels[0].type_hash
         counts[name] = sum(ch.count for ch in channels)
         qos[name] = channels[0].qos
         for ch in channels:
@@ -204,7 +208,8 @@ def bag_info(path: str | Path) -> BagInfo:
                 start, end = min(start, ch.start_ns), max(end, ch.end_ns)
     if not any(counts.values()):
         start = end = 0
-    return BagInfo(Path(path), raw.storage, topics, counts, start, end, qos, raw.complete)
+    return BagInfo(Path(path), raw.storage, topics, counts, start, end, qos, raw.complete,
+                   hashes)
 
 
 def _select(raw: RawBag, requests: Iterable[str], required: bool) -> dict[str, list[Channel]]:

@@ -71,6 +71,8 @@ class RawBag:
     complete: bool = True
     channels: dict[tuple[int, int], Channel] = field(default_factory=dict)
     data_end: bool = False
+    compression: str = ''
+    """The MCAP chunk compression found ('' = none, or no chunk)."""
     sinks: dict[int, Channel] = field(default_factory=dict)
     """MCAP channel id -> its channel, in the file being read."""
 
@@ -235,6 +237,7 @@ def scan_mcap(file: Path, label: str, index: int, raw: RawBag,
                     pending = None
                 if isinstance(record, Chunk):
                     pending = (record, [])
+                    raw.compression = raw.compression or record.compression
                 elif isinstance(record, DataEnd):
                     raw.data_end = True  # the summary follows: no footer means truncation
                 elif isinstance(record, Footer):

@@ -41,16 +41,20 @@ from typing import Any
 from zlib import crc32
 
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.rosbag2 import WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
-from rosbags.rosbag2.storage_mcap import (McapWriter, PendingChunk, write_record, write_string,
-                                          write_uint16, write_uint32, write_uint64)
+from rosbags.rosbag2.storage_mcap import Channel as McapChannel
+from rosbags.rosbag2.storage_mcap import (McapWriter, PendingChunk, write_channel, write_record,
+                                          write_string, write_uint16, write_uint32,
+                                          write_uint64)
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores, TypesysError
 from rosbags.typesys.store import Typestore
 import yaml
 
-from orthosis_ntsm.core.node_params import STORAGES
+from orthosis_ntsm.bag.storage import TYPE_HASH_KEY
+from orthosis_ntsm.core.node_params import COMPRESSIONS, STORAGES
 from orthosis_ntsm.errors import BagError, ParameterError
 
 
@@ -91,6 +95,20 @@ class CrashSafeMcapWriter(McapWriter, _FlushRule):
         super().__init__(path, compression)
         self.bio.flush()
         self._opened = time.monotonic()
+
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        """Add a channel with its offered QoS and type hash in its metadata, as rosbag2 does."""
+        metadata = BytesIO()
+        write_string(metadata, 'offered_qos_profiles')
+        write_string(metadata, offered_qos_profiles)
+        write_string(metadata, TYPE_HASH_KEY)
+        write_string(metadata, connection.digest)
+        ext = connection.ext
+        assert isinstance(ext, ConnectionExtRosbag2)
+        self.channels.append(McapChannel(connection.id, connection.msgtype, connection.topic,
+                                         ext.serialization_format, metadata.getvalue()))
+        self.channel_stats[connection.id] = 0
+        write_channel(self.chunk.bio, self.channels[-1], self.schemas)
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         """Add one message to the pending chunk; close the chunk when it is due."""
@@ -236,11 +254,23 @@ class BagWriter:
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         metadata_period: float = DEFAULT_METADATA_PERIOD,
         fsync: bool = False,
+        compression: str = 'none',
         typestore: Typestore | None = None,
     ) -> None:
-        """Prepare a writer for the bag folder path (which must not exist yet)."""
+        """
+        Prepare a writer for the bag folder path (which must not exist yet).
+
+        compression 'zstd' compresses each MCAP chunk (rosbag2's storage-side zstd;
+        metadata.yaml then names no compression, as rosbag2 writes it); sqlite3 has none.
+        """
         if storage not in STORAGES:
             raise ParameterError(f'storage must be one of {STORAGES}, got {storage!r}')
+        if compression not in COMPRESSIONS:
+            raise ParameterError(f'compression must be one of {COMPRESSIONS}, '
+                                 f'got {compression!r}')
+        if compression != 'none' and storage != 'mcap':
+            raise ParameterError(f'compression {compression!r} needs storage mcap, '
+                                 f'got {storage!r}')
         if not flush_period > 0.0:
             raise ParameterError(f'flush_period must be > 0 s, got {flush_period}')
         if not chunk_size > 0:
@@ -251,10 +281,13 @@ class BagWriter:
         self.chunk_size = int(chunk_size)
         self.metadata_period = float(metadata_period)
         self.fsync = bool(fsync)
+        self.compression = compression
         self.typestore = typestore or jazzy_typestore()
         plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
         try:
             self._writer = _Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)
+            if compression == 'zstd':
+                self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         except WriterError as err:
             raise BagError(f'{self.path}: cannot create bag: {err}') from None
         self._connections: dict[str, Connection] = {}
@@ -289,16 +322,28 @@ class BagWriter:
         self._open = True
         self._write_metadata()
 
-    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> Connection:
-        """Add a topic with its message type and the publishers' offered QoS profiles."""
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = (),
+                  type_hash: str = '') -> Connection:
+        """
+        Add a topic with its message type and the publishers' offered QoS profiles.
+
+        type_hash is the type's RIHS01 hash as the publishers report it; '' = the hash of
+        the Jazzy type description. It goes to the MCAP channel metadata
+        (``topic_type_hash``), the sqlite3 topics table and metadata.yaml
+        (``type_description_hash``).
+        """
         if not self._open:
             raise BagError(f'{self.path}: bag is not open')
         if topic in self._connections:
             raise BagError(f'{self.path}: topic {topic} was added already')
         try:
+            msgdef = rihs01 = None
+            if type_hash:
+                msgdef, _ = self.typestore.generate_msgdef(msgtype, ros_version=2)
+                rihs01 = type_hash
             conn = self._writer.add_connection(
-                topic, msgtype, typestore=self.typestore, serialization_format='cdr',
-                offered_qos_profiles=list(qos))
+                topic, msgtype, typestore=self.typestore, msgdef=msgdef, rihs01=rihs01,
+                serialization_format='cdr', offered_qos_profiles=list(qos))
         except (WriterError, TypesysError, KeyError) as err:
             raise BagError(f'{self.path}: cannot add topic {topic} ({msgtype}): {err}') from None
         self._connections[topic] = conn

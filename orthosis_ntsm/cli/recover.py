@@ -4,8 +4,8 @@
 orthosis_bag_recover: rewrite an unfinished bag (killed recorder) as a complete one.
 
 It reads what is intact (every complete MCAP chunk; every committed sqlite3 row), then
-writes a new bag folder with the same topics, types and offered QoS, a full MCAP summary
-and footer and metadata.yaml. The input is never modified.
+writes a new bag folder with the same topics, types, type hashes, offered QoS and chunk
+compression, a full MCAP summary and footer and metadata.yaml. The input is never modified.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from orthosis_ntsm.bag.reader import _scan, BagInfo, bag_info, SUFFIXES
 from orthosis_ntsm.bag.writer import BagWriter
 from orthosis_ntsm.cli.common import run_tool
-from orthosis_ntsm.core.node_params import STORAGES
+from orthosis_ntsm.core.node_params import COMPRESSIONS, STORAGES
 from orthosis_ntsm.errors import BagError
 
 PROG = 'orthosis_bag_recover'
@@ -34,8 +34,13 @@ def default_output(bag: Path) -> Path:
 
 
 def recover(bag: str | Path, out: str | Path | None = None,
-            storage: str | None = None) -> BagInfo:
-    """Copy every intact message of bag into a new, complete bag folder; return its info."""
+            storage: str | None = None, compression: str | None = None) -> BagInfo:
+    """
+    Copy every intact message of bag into a new, complete bag folder; return its info.
+
+    storage and compression default to the input's (zstd chunks stay zstd; sqlite3 and
+    other MCAP compressions give an uncompressed output).
+    """
     bag = Path(bag)
     out = Path(out) if out is not None else default_output(bag)
     if out.exists():
@@ -44,7 +49,10 @@ def recover(bag: str | Path, out: str | Path | None = None,
     channels = [ch for ch in raw.channels.values() if ch.count]
     if not channels:
         raise raw.fail('nothing to recover: no intact messages')
-    writer = BagWriter(out, storage or raw.storage)
+    storage = storage or raw.storage
+    if compression is None:
+        compression = 'zstd' if raw.compression == 'zstd' and storage == 'mcap' else 'none'
+    writer = BagWriter(out, storage, compression=compression)
     with writer:
         conns = {}
         for channel in channels:
@@ -54,7 +62,8 @@ def recover(bag: str | Path, out: str | Path | None = None,
                 qos = parse_qos(channel.qos)
             except ReaderError:
                 qos = []
-            conns[channel.topic] = writer.add_topic(channel.topic, channel.msgtype, qos)
+            conns[channel.topic] = writer.add_topic(channel.topic, channel.msgtype, qos,
+                                                    channel.type_hash)
         merged = sorted(((t, i, ch) for ch in channels for i, t in enumerate(ch.times)),
                         key=lambda x: x[0])
         for timestamp, i, channel in merged:
@@ -74,12 +83,15 @@ def build_parser() -> argparse.ArgumentParser:
                         help='output bag folder (default: BAG_recovered next to BAG)')
     parser.add_argument('--storage', choices=STORAGES, default=None,
                         help='storage of the output (default: that of the input)')
+    parser.add_argument('--compression', choices=COMPRESSIONS, default=None,
+                        help='MCAP chunk compression of the output (default: zstd if the '
+                             'input has zstd chunks, else none)')
     return parser
 
 
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    info = recover(args.bag, args.out, args.storage)
+    info = recover(args.bag, args.out, args.storage, args.compression)
     total = sum(info.counts.values())
     print(f'recovered {total} messages into {info.path} ({info.storage})')
     for topic, count in info.counts.items():

@@ -168,6 +168,9 @@ after each state.
 STORAGES = ('mcap', 'sqlite3')
 """rosbag2 storage plugins the recorder writes (the first is the default)."""
 
+COMPRESSIONS = ('none', 'zstd')
+"""MCAP chunk compressions the recorder writes (doc/recording.md: the default's figures)."""
+
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('output', '', '', "bag folder; '' = rosbag2_<local time> here", read_only=True),
     ParamSpec('storage', STORAGES[0], '', 'rosbag2 storage plugin', choices=STORAGES,
@@ -179,6 +182,9 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('flush_period', 0.5, 's', 'flush to disk at least this often (steady clock)',
               low=0.0, high=60.0, low_open=True, read_only=True),
     ParamSpec('fsync', False, '', 'fsync after each flush', read_only=True),
+    ParamSpec('compression', COMPRESSIONS[0], '',
+              'MCAP chunk compression (zstd: about a quarter of the size, for more recorder '
+              'CPU time); sqlite3 takes none', choices=COMPRESSIONS, read_only=True),
 )
 """Every parameter of ``bag_recorder``; its command-line options override them."""
 

@@ -13,7 +13,9 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   still hold, so no message that reached the recorder is left out.
 - QoS: the subscription is compatible with every publisher found (best effort if any
   publisher is best effort, transient local only if all are; keep last ``depth``); the
-  publishers' offered QoS profiles are stored in the bag's metadata.
+  publishers' offered QoS profiles are stored in the bag's metadata, with the type hash
+  (RIHS01) the first publisher reports, as rosbag2 Jazzy stores them.
+- ``compression``: zstd compresses each MCAP chunk (doc/recording.md has its cost).
 - Log time is each message's own receive time (rmw's ``received_timestamp``), on the
   node's clock: wall time, or with ``use_sim_time`` the sim time of the newest /clock
   received before it (before any, the node's clock), never going back within a topic
@@ -51,6 +53,7 @@ from orthosis_ntsm.ros.node_main import BatchingExecutor
 from orthosis_ntsm.bag.log_time import clock_sim_ns, ReceiveClock
 from orthosis_ntsm.bag.writer import BagWriter
 from orthosis_ntsm.core.node_params import RECORDER_PARAMS
+from orthosis_ntsm.core.node_params import COMPRESSIONS
 from orthosis_ntsm.core.node_params import STORAGES
 from orthosis_ntsm.ros import params as ros_params
 from orthosis_ntsm.ros.drain import create_draining_subscription
@@ -126,7 +129,8 @@ class BagRecorder(Node):
         flush = float(values['flush_period'])
         self._wanted = [self.resolve_topic_name(name) for name in values['topics']]
         self._writer = BagWriter(output, storage, flush_period=flush,
-                                 fsync=bool(values['fsync']))
+                                 fsync=bool(values['fsync']),
+                                 compression=str(values['compression']))
         self._writer.open()
         self._readers: dict[str, tuple[Any, Callable[[bytes], None]]] = {}
         """Resolved topic -> (its serialized subscription, the function writing a message)."""
@@ -146,7 +150,8 @@ class BagRecorder(Node):
         self._progress_pub = self.create_publisher(ClockMsg, RECORDER_PROGRESS, PROGRESS_QOS)
         self._progress_timer = self.create_timer(BATCH_PERIOD, self._publish_progress,
                                                  clock=steady)
-        self.get_logger().info(f'recording {self._wanted} to {self._writer.path} ({storage})')
+        self.get_logger().info(f'recording {self._wanted} to {self._writer.path} ({storage}, '
+                               f'compression {self._writer.compression})')
         self.discover()
 
     @property
@@ -181,7 +186,9 @@ class BagRecorder(Node):
             self._skipped.add(topic)
             return
         profiles = [info.qos_profile for info in infos]
-        conn = self._writer.add_topic(topic, msgtype, [offered_qos(p) for p in profiles])
+        reported = str(infos[0].topic_type_hash)
+        conn = self._writer.add_topic(topic, msgtype, [offered_qos(p) for p in profiles],
+                                      reported if reported.startswith('RIHS') else '')
         writer = self._writer
         receive = self._receive_clock
         node_clock = self.get_clock()
@@ -251,6 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('-o', '--output', help='bag folder to create (default: rosbag2_<time>)')
     parser.add_argument('-s', '--storage', choices=STORAGES,
                         help=f'storage (default {STORAGES[0]})')
+    parser.add_argument('--compression', choices=COMPRESSIONS,
+                        help=f'MCAP chunk compression (default {COMPRESSIONS[0]})')
     parser.add_argument('topics', nargs='*', help='topics to record (default: the contract)')
     return parser
 
@@ -262,6 +271,8 @@ def overrides(opts: argparse.Namespace) -> list[Parameter]:
         params.append(Parameter('output', Parameter.Type.STRING, opts.output))
     if opts.storage:
         params.append(Parameter('storage', Parameter.Type.STRING, opts.storage))
+    if opts.compression:
+        params.append(Parameter('compression', Parameter.Type.STRING, opts.compression))
     if opts.topics:
         params.append(Parameter('topics', Parameter.Type.STRING_ARRAY, list(opts.topics)))
     return params
