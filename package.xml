@@ -22,8 +22,10 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- rosbags (bag reading and writing) installs from PyPI through rosdep's pip installer;
-       it brings lz4 and backports.zstd, which the bag reader imports for MCAP chunks. -->
+       it brings lz4 and backports.zstd, which the bag writer uses for zstd MCAP chunks. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- The bag reader reads MCAP files with the mcap library (it brings zstandard and lz4),
+       which has no rosdep key: pip install mcap (requirements.txt). -->
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>launch</exec_depend>
@@ -38,8 +40,6 @@
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <!-- The tests read truncated MCAP files with the mcap library, which has no rosdep key:
-       pip install mcap (requirements.txt). -->
 
   <export>
     <build_type>ament_python</build_type>
