@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 import shutil
 import sqlite3
@@ -120,18 +121,19 @@ def _indexed(raw: RawBag, data: bytes, indexes: list[MessageIndex]) -> bool:
     ids = [ix.channel_id for ix in indexes]
     if not indexes or len(set(ids)) != len(ids) or any(c not in raw.sinks for c in ids):
         return False
-    pairs = [entry for ix in indexes for entry in ix.records]
-    if not pairs:
+    sizes = [len(ix.records) for ix in indexes]
+    total = sum(sizes)
+    if not total:
         return False
-    table = np.array(pairs, dtype=np.uint64)
+    table = np.fromiter(chain.from_iterable(chain.from_iterable(ix.records for ix in indexes)),
+                        dtype=np.uint64, count=2 * total).reshape(total, 2)
     offsets = table[:, 1].astype(np.int64)
     if offsets.min() < 0 or offsets.max() + 31 > len(data):
         return False
     buf = np.frombuffer(data, dtype=np.uint8)
     lengths = _gather_u64(buf, offsets + 1)
     ends = offsets + 9 + lengths.astype(np.int64)
-    channel_ids = np.repeat(ids,
-                            [len(ix.records) for ix in indexes])
+    channel_ids = np.repeat(ids, sizes)
     if (int(ends.sum() - offsets.sum()) != len(data) or ends.max() > len(data)
             or np.any(buf[offsets] != 0x05) or np.any(lengths < 22)
             or np.any(_gather_u64(buf, offsets + 15) != table[:, 0])
