@@ -171,14 +171,20 @@ def main(argv: list[str] | None = None) -> int:
         bench.rows.append({'fault': 'orthosis_experiment ' + row['fault'], 'outcome': text,
                            'passed': ok, 'data': row})
         print(f'{"pass" if ok else "FAIL"}  {row["fault"]} -> {text}', flush=True)
-    for _ in range(args.repeat):
+    for i in range(2 * args.repeat):
         seconds = round(rnd.uniform(1.2, 3.0), 3)
-        bench.case(f'recorder SIGKILL after {seconds:g} s at 1 kHz',
-                   lambda env, w, s=seconds: cases.case_recorder_killed(env, w, s),
-                   lambda r: (r['in_order'] and r['complete']
-                              and r['recovered'] >= r['sent_1s_before_kill'],
-                              f"recovered {r['recovered']} of {r['sent']} (needed "
-                              f"{r['sent_1s_before_kill']}: all up to 1 s before the kill)"))
+        compression = ('none', 'zstd')[i % 2]
+        chunks = ['' if compression == 'none' else 'zstd']
+        bench.case(f'recorder SIGKILL after {seconds:g} s at 1 kHz (MCAP, {compression} chunks)',
+                   lambda env, w, s=seconds, c=compression:
+                   cases.case_recorder_killed(env, w, s, c),
+                   lambda r, k=chunks: (
+                       r['in_order'] and r['complete']
+                       and r['recovered'] >= r['sent_1s_before_kill']
+                       and r['recovered_chunk_compressions'] == k,
+                       f"recovered {r['recovered']} of {r['sent']} (needed "
+                       f"{r['sent_1s_before_kill']}: all up to 1 s before the kill), "
+                       f"recovered chunks {r['recovered_chunk_compressions']}"))
     victims = [CONTROLLER_NODE, SIM_NODE, TRAJECTORY_NODE, RECORDER_NODE]
     bags = []
     for _ in range(max(1, args.repeat - 1)):

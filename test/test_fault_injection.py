@@ -28,6 +28,8 @@ import threading
 import time
 from typing import Iterator
 
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
 import numpy as np
 import pytest
 
@@ -475,7 +477,8 @@ def case_bad_cli(env: dict[str, str], workdir: Path) -> list[dict]:
     return rows
 
 
-def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.5) -> dict:
+def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.5,
+                         compression: str = 'none') -> dict:
     """Publish current_command at 1 kHz into a recorder, SIGKILL it, recover the bag."""
     from std_msgs.msg import Float64
 
@@ -483,7 +486,8 @@ def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.
     obs = graph.obs
     out = workdir / 'killed_bag'
     try:
-        recorder = graph.start('bag_recorder', args=['-o', str(out), 'current_command'])
+        recorder = graph.start('bag_recorder', args=['-o', str(out), '--compression',
+                                                     compression, 'current_command'])
         obs.wait_linked([('current_command', 'fault_observer', 'bag_recorder')],
                         graph.live())
         sent: list[int] = []
@@ -506,9 +510,13 @@ def case_recorder_killed(env: dict[str, str], workdir: Path, seconds: float = 1.
         assert proc.returncode == 0, proc.stderr
         data = read_series(recovered, ['/current_command'])['/current_command'].fields['data']
         before = sum(1 for t in sent if t <= kill_ns - 1e9)
+        with (recovered / 'recovered_bag.mcap').open('rb') as stream:
+            chunks = {r.compression for r in StreamReader(stream, emit_chunks=True).records
+                      if isinstance(r, Chunk)}
         return {'sent': len(sent), 'sent_1s_before_kill': before, 'recovered': len(data),
                 'in_order': bool(np.array_equal(data, np.arange(len(data), dtype=float))),
-                'complete': bag_info(recovered).complete, 'recover_output': proc.stdout}
+                'complete': bag_info(recovered).complete, 'recover_output': proc.stdout,
+                'compression': compression, 'recovered_chunk_compressions': sorted(chunks)}
     finally:
         graph.close()
 
@@ -677,10 +685,12 @@ def test_use_sim_time_refused_at_run_time(ros_env, tmp_path):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_recorder_sigkill_then_recover(ros_env, tmp_path):
-    r = case_recorder_killed(ros_env, tmp_path)
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_recorder_sigkill_then_recover(ros_env, tmp_path, compression):
+    r = case_recorder_killed(ros_env, tmp_path, compression=compression)
     assert r['in_order'] and r['complete'], r
     assert r['recovered'] >= r['sent_1s_before_kill'] > 0, r
+    assert r['recovered_chunk_compressions'] == ['' if compression == 'none' else 'zstd'], r
 
 
 @pytest.fixture(scope='module')
