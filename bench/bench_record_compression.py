@@ -8,8 +8,10 @@ reference, current_command, controller_state, human_torque; /clock is not used) 
 --seconds; the ``bag_recorder`` process records them, once with ``compression:=none`` and
 once with ``compression:=zstd``, alternating for --repeat rounds. The recorder's CPU time
 (user + system, /proc) is read from the moment its subscriptions matched until it has
-written every message, and divided by the seconds recorded. Prints the figures and writes
-bench/results/bench_record_compression.json with zstd's ratio to none from the same run.
+written every message, and divided by the seconds recorded. As the recorder's CPU time
+varies by more than the compressor costs, it also times the writer's zstd compressor alone
+on the chunks of an uncompressed bag of the run. Prints the figures and writes
+bench/results/bench_record_compression.json with zstd's ratios to none from the same run.
 
     .venv/bin/python bench/bench_record_compression.py [--seconds 10] [--repeat 2]
 """
@@ -22,10 +24,19 @@ import os
 from pathlib import Path
 import platform
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
+
+if sys.version_info >= (3, 14):
+    from compression import zstd
+else:
+    from backports import zstd
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / 'test'))
@@ -124,13 +135,24 @@ def record_once(env: dict, out: Path, compression: str, seconds: float) -> dict:
             'bag_bytes': (out / f'{out.name}.mcap').stat().st_size}
 
 
+def compressor_seconds(file: Path) -> float:
+    """Return the CPU time [s] the writer's zstd compressor takes on the chunks of file."""
+    with file.open('rb') as stream:
+        chunks = [r.data for r in StreamReader(stream, emit_chunks=True).records
+                  if isinstance(r, Chunk)]
+    start = time.process_time()
+    for data in chunks:
+        zstd.compress(data)
+    return time.process_time() - start
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the bench; print figures and write JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--seconds', type=float, default=10.0, help='seconds recorded')
     parser.add_argument('--repeat', type=int, default=2, help='rounds of none, zstd')
-    parser.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID',
-                                                                             '0')))
+    parser.add_argument('--domain-id', type=int,
+                        default=int(os.environ.get('ROS_DOMAIN_ID', '0')))
     parser.add_argument('--out', type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     env = {**localhost_env(os.environ, args.domain_id),
@@ -142,19 +164,25 @@ def main(argv: list[str] | None = None) -> int:
                 run = record_once(env, Path(tmp) / f'{compression}{k}', compression,
                                   args.seconds)
                 runs.append(run)
-                print(f"{compression:4s}: {run['messages']} of {run['sent']} messages, recorder "
-                      f"{run['cpu_s_per_recorded_s']:.3f} CPU s per recorded s, "
+                print(f"{compression:4s}: {run['messages']} of {run['sent']} messages, "
+                      f"recorder {run['cpu_s_per_recorded_s']:.3f} CPU s per recorded s, "
                       f"{run['bag_bytes'] / 1e6:.2f} MB", flush=True)
-    best = {c: min((r for r in runs if r['compression'] == c),
-                   key=lambda r: r['recorder_cpu_s']) for c in ('none', 'zstd')}
-    cpu_ratio = best['zstd']['recorder_cpu_s'] / best['none']['recorder_cpu_s']
-    size_ratio = best['zstd']['bag_bytes'] / best['none']['bag_bytes']
-    print(f'zstd / none: CPU time {cpu_ratio:.3f}x, bag size {size_ratio:.3f}x '
-          f"(best of {args.repeat})")
+        compress_s = compressor_seconds(Path(tmp) / 'none0' / 'none0.mcap')
+    cpu = {c: statistics.median(r['recorder_cpu_s'] for r in runs if r['compression'] == c)
+           for c in ('none', 'zstd')}
+    cpu_ratio = cpu['zstd'] / cpu['none']
+    size_ratio = runs[1]['bag_bytes'] / runs[0]['bag_bytes']
+    compress_share = compress_s / cpu['none']
+    print(f'zstd / none: recorder CPU time {cpu_ratio:.3f}x (median of {args.repeat}), '
+          f'bag size {size_ratio:.3f}x; the zstd compressor alone on the chunks of a none '
+          f'bag: {compress_s / args.seconds * 1e3:.1f} ms CPU per recorded s, '
+          f'{100 * compress_share:.1f} % of the recorder\'s CPU time')
     report = {'bench': 'bench_record_compression', 'seconds': args.seconds,
               'topics': list(TOPICS), 'rate_hz': 1000, 'repeat': args.repeat,
-              'runs': runs, 'cpu_ratio_zstd_to_none': cpu_ratio,
-              'size_ratio_zstd_to_none': size_ratio, 'python': platform.python_version(),
+              'runs': runs, 'median_recorder_cpu_s': cpu, 'cpu_ratio_zstd_to_none': cpu_ratio,
+              'size_ratio_zstd_to_none': size_ratio, 'compressor_cpu_s': compress_s,
+              'compressor_share_of_recorder_cpu': compress_share,
+              'python': platform.python_version(),
               'machine': platform.machine(), 'cpus': os.cpu_count(),
               'loadavg_1min': os.getloadavg()[0], 'contract': {t: CONTRACT[t] for t in TOPICS}}
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -15,5 +15,5 @@
     flush_period: 0.5
     # fsync after each flush; true or false; read at start only
     fsync: false
-    # MCAP chunk compression (zstd: about a quarter of the size, for more recorder CPU time); sqlite3 takes none; one of none, zstd; read at start only
-    compression: 'none'
+    # MCAP chunk compression (zstd: 0.3x the size for about 1.4 % more recorder CPU time); storage sqlite3 ignores it; one of zstd, none; read at start only
+    compression: 'zstd'

@@ -137,6 +137,7 @@ def test_clean_close_on_signal(ros_env, tmp_path: Path, sig: int, storage: str,
         with (out / 'bag.mcap').open('rb') as stream:
             reader = make_reader(stream, validate_crcs=True)
             assert sum(1 for _ in reader.iter_messages()) == 2 * N
+        assert chunk_compressions(out / 'bag.mcap') == {'zstd'}  # the default
 
 
 @pytest.mark.slow

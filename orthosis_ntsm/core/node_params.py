@@ -168,8 +168,9 @@ after each state.
 STORAGES = ('mcap', 'sqlite3')
 """rosbag2 storage plugins the recorder writes (the first is the default)."""
 
-COMPRESSIONS = ('none', 'zstd')
-"""MCAP chunk compressions the recorder writes (doc/recording.md: the default's figures)."""
+COMPRESSIONS = ('zstd', 'none')
+"""MCAP chunk compressions the recorder writes (the first is the recorder's default; its
+figures are in doc/recording.md)."""
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('output', '', '', "bag folder; '' = rosbag2_<local time> here", read_only=True),
@@ -183,8 +184,8 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
               low=0.0, high=60.0, low_open=True, read_only=True),
     ParamSpec('fsync', False, '', 'fsync after each flush', read_only=True),
     ParamSpec('compression', COMPRESSIONS[0], '',
-              'MCAP chunk compression (zstd: about a quarter of the size, for more recorder '
-              'CPU time); sqlite3 takes none', choices=COMPRESSIONS, read_only=True),
+              'MCAP chunk compression (zstd: 0.3x the size for about 1.4 % more recorder '
+              'CPU time); storage sqlite3 ignores it', choices=COMPRESSIONS, read_only=True),
 )
 """Every parameter of ``bag_recorder``; its command-line options override them."""
 

@@ -15,7 +15,8 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   publisher is best effort, transient local only if all are; keep last ``depth``); the
   publishers' offered QoS profiles are stored in the bag's metadata, with the type hash
   (RIHS01) the first publisher reports, as rosbag2 Jazzy stores them.
-- ``compression``: zstd compresses each MCAP chunk (doc/recording.md has its cost).
+- ``compression``: zstd (the default) compresses each MCAP chunk; doc/recording.md has its
+  cost. A sqlite3 bag is not compressed.
 - Log time is each message's own receive time (rmw's ``received_timestamp``), on the
   node's clock: wall time, or with ``use_sim_time`` the sim time of the newest /clock
   received before it (before any, the node's clock), never going back within a topic
@@ -130,7 +131,8 @@ class BagRecorder(Node):
         self._wanted = [self.resolve_topic_name(name) for name in values['topics']]
         self._writer = BagWriter(output, storage, flush_period=flush,
                                  fsync=bool(values['fsync']),
-                                 compression=str(values['compression']))
+                                 compression=str(values['compression'])
+                                 if storage == 'mcap' else 'none')
         self._writer.open()
         self._readers: dict[str, tuple[Any, Callable[[bytes], None]]] = {}
         """Resolved topic -> (its serialized subscription, the function writing a message)."""
