@@ -114,9 +114,10 @@ def _indexed(raw: RawBag, data: bytes, indexes: list[MessageIndex]) -> bool:
     Take a chunk's messages by its message indexes; return False if they do not cover it.
 
     The indexes give each message's offset in the decompressed chunk; they are used only
-    when the indexed message records fill the chunk exactly (no channel or schema record
-    in it, no message left out) and each one is a message record on its channel with the
-    indexed log time. Otherwise the caller reads the chunk record by record.
+    when the indexed message records fill the chunk exactly, one after the other (no
+    channel or schema record in it, no message left out), and each one is a message
+    record on its channel with the indexed log time. Otherwise the caller reads the chunk
+    record by record.
     """
     ids = [ix.channel_id for ix in indexes]
     if not indexes or len(set(ids)) != len(ids) or any(c not in raw.sinks for c in ids):
@@ -134,15 +135,17 @@ def _indexed(raw: RawBag, data: bytes, indexes: list[MessageIndex]) -> bool:
     lengths = _gather_u64(buf, offsets + 1)
     ends = offsets + 9 + lengths.astype(np.int64)
     channel_ids = np.repeat(ids, sizes)
-    if (int(ends.sum() - offsets.sum()) != len(data) or ends.max() > len(data)
+    order = np.argsort(offsets, kind='stable')
+    if (offsets[order[0]] != 0 or ends[order[-1]] != len(data)
+            or not np.array_equal(ends[order[:-1]], offsets[order[1:]])
             or np.any(buf[offsets] != 0x05) or np.any(lengths < 22)
             or np.any(_gather_u64(buf, offsets + 15) != table[:, 0])
             or np.any((buf[offsets + 9].astype(np.int64)
                        | (buf[offsets + 10].astype(np.int64) << 8)) != channel_ids)):
         return False
+    in_file_order = channel_ids[order]
     for ix in indexes:
-        mine = np.flatnonzero(channel_ids == ix.channel_id)
-        mine = mine[np.argsort(offsets[mine], kind='stable')]  # file order
+        mine = order[in_file_order == ix.channel_id]
         channel = raw.sinks[ix.channel_id]
         channel.times.extend(table[mine, 0].astype(np.int64).tolist())
         if channel.keep:
