@@ -11,6 +11,8 @@ import sys
 import time
 
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
@@ -141,3 +143,26 @@ def test_recover_help_exits_zero() -> None:
     with pytest.raises(SystemExit) as exc:
         main(['--help'])
     assert exc.value.code == 0
+
+
+def test_recover_keeps_type_hashes_and_zstd_chunks(tmp_path: Path) -> None:
+    path = tmp_path / 'bag'
+    bag = BagWriter(path, compression='zstd')
+    bag.open()
+    given = 'RIHS01_' + '5a' * 32
+    conn = bag.add_topic('/human_torque', CONTRACT['human_torque'], type_hash=given)
+    for i in range(500):
+        bag.write(conn, 1000 + i, sample_messages(0.0, i)['human_torque'])
+    bag.flush()  # left unfinished: no summary, no footer
+    for compression, chunks in ((None, {'zstd'}), ('none', {''})):
+        out = tmp_path / f'out_{compression}'
+        args = [str(path), '--out', str(out)] + (['--compression', compression]
+                                                 if compression else [])
+        assert main(args) == 0
+        info = bag_info(out)
+        assert info.complete and info.counts == {'/human_torque': 500}
+        assert info.type_hashes == {'/human_torque': given}
+        with (out / f'{out.name}.mcap').open('rb') as stream:
+            assert {r.compression for r in StreamReader(stream, emit_chunks=True).records
+                    if isinstance(r, Chunk)} == chunks
+    bag.close()
