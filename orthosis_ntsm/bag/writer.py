@@ -20,6 +20,9 @@ storage subclasses through ``Writer.STORAGE_PLUGINS``:
   ``PRAGMA synchronous=OFF`` (``FULL`` with ``fsync=True``); a committed transaction
   survives the death of the process.
 
+Each MCAP channel carries ``offered_qos_profiles`` and ``topic_type_hash`` (RIHS01) in
+its metadata, as rosbag2 Jazzy writes them; chunks may be zstd-compressed.
+
 metadata.yaml is written at open and rewritten at most every ``metadata_period``
 seconds while recording (custom_data ``orthosis_ntsm.closed: 'false'``), and completely
 at close (``'true'``). A killed writer leaves a bag that
@@ -260,8 +263,9 @@ class BagWriter:
         """
         Prepare a writer for the bag folder path (which must not exist yet).
 
-        compression 'zstd' compresses each MCAP chunk (rosbag2's storage-side zstd;
-        metadata.yaml then names no compression, as rosbag2 writes it); sqlite3 has none.
+        compression 'zstd' compresses each MCAP chunk when it closes (storage-side zstd;
+        metadata.yaml then names no file or message compression, as rosbags writes it);
+        sqlite3 has none.
         """
         if storage not in STORAGES:
             raise ParameterError(f'storage must be one of {STORAGES}, got {storage!r}')
