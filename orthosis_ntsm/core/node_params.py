@@ -168,6 +168,10 @@ after each state.
 STORAGES = ('mcap', 'sqlite3')
 """rosbag2 storage plugins the recorder writes (the first is the default)."""
 
+COMPRESSIONS = ('zstd', 'none')
+"""MCAP chunk compressions the recorder writes (the first is the recorder's default; its
+figures are in doc/recording.md)."""
+
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('output', '', '', "bag folder; '' = rosbag2_<local time> here", read_only=True),
     ParamSpec('storage', STORAGES[0], '', 'rosbag2 storage plugin', choices=STORAGES,
@@ -179,6 +183,9 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('flush_period', 0.5, 's', 'flush to disk at least this often (steady clock)',
               low=0.0, high=60.0, low_open=True, read_only=True),
     ParamSpec('fsync', False, '', 'fsync after each flush', read_only=True),
+    ParamSpec('compression', COMPRESSIONS[0], '',
+              'MCAP chunk compression (zstd: 0.3x the size for about 1.4 % more recorder '
+              'CPU time); storage sqlite3 ignores it', choices=COMPRESSIONS, read_only=True),
 )
 """Every parameter of ``bag_recorder``; its command-line options override them."""
 
