@@ -15,3 +15,7 @@
     start: 0.0
     # wait until each of these played topics (or /clock with clock) has a subscriber; list of names; read at start only
     wait_for: []
+    # with clock: play each joint state as a lock-step tick, the next once the controller's controller_state answered it (auto: when a controller is in the graph); one of auto, controller, off; read at start only
+    pace: 'auto'
+    # paced: exit 1 when the controller has not answered a tick for this long (wall time) [s]; (0, 600] s; read at start only
+    answer_timeout: 5.0

@@ -15,6 +15,7 @@ from typing import Mapping
 
 from orthosis_ntsm.core.controllers import Controller
 from orthosis_ntsm.core.controllers import gain_names
+from orthosis_ntsm.core.pacing import PACES
 from orthosis_ntsm.core.params import CONTROLLER_PARAMS
 from orthosis_ntsm.core.params import NTSM_PARAMS
 from orthosis_ntsm.core.params import ParamSpec
@@ -195,6 +196,13 @@ PLAYER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('wait_for', (), '',
               'wait until each of these played topics (or /clock with clock) has a subscriber',
               read_only=True),
+    ParamSpec('pace', PACES[0], '',
+              'with clock: play each joint state as a lock-step tick, the next once the '
+              "controller's controller_state answered it (auto: when a controller is in the "
+              'graph)', choices=PACES, read_only=True),
+    ParamSpec('answer_timeout', 5.0, 's',
+              'paced: exit 1 when the controller has not answered a tick for this long '
+              '(wall time)', low=0.0, high=600.0, low_open=True, read_only=True),
 )
 """Every parameter of ``orthosis_play``; its command-line options override them."""
 

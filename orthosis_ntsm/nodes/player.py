@@ -35,7 +35,11 @@ from orthosis_ntsm.bag.reader import bag_info, iter_raw
 from orthosis_ntsm.errors import BagError, OrthosisError
 from orthosis_ntsm.ros.env import node_profile
 from orthosis_ntsm.core.node_params import PLAYER_PARAMS
+from orthosis_ntsm.core import pacing
+from orthosis_ntsm.core.pacing import PACES
 from orthosis_ntsm.core.topics import CLOCK
+from orthosis_ntsm.core.topics import CONTROLLER_STATE
+from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import PLAYER_NODE
 
 Message = tuple[str, str, int, bytes]
@@ -73,6 +77,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--wait-for', nargs='+', metavar='TOPIC',
                         help='wait until each of these played topics (or /clock with --clock) '
                              'has a subscriber')
+    parser.add_argument('--pace', choices=PACES,
+                        help='with --clock, play each joint state as a lock-step tick and '
+                             'wait for the controller\'s controller_state: auto (default) '
+                             'when a controller is in the graph, controller, or off')
+    parser.add_argument('--answer-timeout', type=float, metavar='S',
+                        help='paced: exit 1 when the controller has not answered a tick '
+                             'for S wall seconds (default 5)')
     return parser
 
 
@@ -162,10 +173,24 @@ def message_class(msgtype: str) -> type:
         raise BagError(f'message type {msgtype!r} is not installed') from None
 
 
+class PaceStall(Exception):
+    """The controller did not answer a paced tick in time (exit code 1)."""
+
+
+DISCOVERY_WAIT = 5.0
+"""With --pace auto: wall seconds to wait for a controller's controller_state to appear
+(discovery of a new participant takes seconds on a loaded machine)."""
+
+RESEND_AFTER = 0.2
+"""Paced: wall seconds without an answer after which the tick's joint state and /clock go
+out again (a lost message never deadlocks playback; the simulator's ``stall_timeout``)."""
+
+
 def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
     """Play the bag; return the exit code."""
     import rclpy
     from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
@@ -175,11 +200,14 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
     profile_warning = node_profile(os.environ)
     rclpy.init(args=ros_args)
     node = None
+    executor = spinner = None
     try:
         node = Node(PLAYER_NODE, parameter_overrides=overrides(args))
         values = ros_params.declare(node, PLAYER_PARAMS)
         ros_params.ParameterGate(node, PLAYER_PARAMS)
         rate, clock, wait_for = float(values['rate']), bool(values['clock']), values['wait_for']
+        pace = str(values['pace'])
+        pacing.paced(pace, clock, False, rate)       # a conflict of the options, at once
         messages = load_messages(args.bag, values['topics'] or None, float(values['start']),
                                  clock)
         info = bag_info(args.bag)
@@ -188,6 +216,15 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
             x == t or x.lstrip('/') == t.lstrip('/') for x in topics)]
         if missing:
             raise OrthosisError(f'--wait-for {missing[0]}: not a played topic of {args.bag}')
+        ticks = tick_topic(topics)
+        answer = None if ticks is None else ticks[:-len(JOINT_STATES)] + CONTROLLER_STATE
+        if pace == 'controller':
+            if ticks is None:
+                raise OrthosisError(f'--pace controller: no {JOINT_STATES} played from '
+                                    f'{args.bag}: nothing to tick on')
+            if answer in topics:
+                raise OrthosisError(f'--pace controller: {answer} is the controller\'s answer; '
+                                    'leave it out (--topics joint_states reference)')
 
         def profile(topic: str) -> QoSProfile:
             offered = offered_qos(info.qos.get(topic, ''))
@@ -204,6 +241,13 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
                                                    profile(topic))
                       for topic, msgtype in topics.items()}
         clock_pub = node.create_publisher(Clock, CLOCK, QoSProfile(depth=10)) if clock else None
+        answers = None
+        if clock and ticks is not None and pace != 'off' and answer not in topics:
+            answers = Answers(node, answer)
+            executor = SingleThreadedExecutor(context=node.context)
+            executor.add_node(node)
+            spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
+            spinner.start()
         stop = threading.Event()
         for topic in wait_for:
             pub = clock_pub if clock and topic == CLOCK else next(
@@ -211,21 +255,169 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
                 if t == topic or t.lstrip('/') == topic.lstrip('/'))
             while rclpy.ok() and pub.get_subscription_count() == 0:
                 stop.wait(0.01)
-        node.get_logger().info(f'playing {len(messages)} messages of {len(topics)} topics '
-                               f'from {args.bag} at rate {rate:g}')
-        while rclpy.ok():
-            _play_once(messages, publishers, clock_pub, rate, Clock)
-            if not values['loop']:
-                break
+        timeout = float(values['answer_timeout'])
+        found = answers is not None and answers.wait_for_controller(
+            timeout if pace == 'controller' else DISCOVERY_WAIT)
+        if pace == 'controller' and not found:
+            raise PaceStall(f'no controller: nothing publishes {answer} after {timeout:g} s')
+        if clock and pace == 'auto' and answer in topics:
+            node.get_logger().info(f'{answer} is played from the bag: not pacing on a '
+                                   'controller (--topics joint_states reference would)')
+        if found and pacing.paced(pace, clock, found, rate):
+            items = [pacing.Item(topic, log_ns, header_stamp_ns(data)
+                                 if has_header(msgtype) else None)
+                     for topic, msgtype, log_ns, data in messages]
+            plan = pacing.plan(items, ticks, [t for t, m in topics.items()
+                                              if t != ticks and has_header(m)])
+            needed = [ticks, CLOCK] + [t for t in topics
+                                       if t != ticks and has_header(topics[t])]
+            _wait_for_subscribers(
+                {t: clock_pub if t == CLOCK else publishers[t] for t in needed}, timeout)
+            node.get_logger().info(
+                f'pacing on {answer}: {plan.ticks} ticks from {args.bag}'
+                + (f'; {plan.repeated} repeated joint states left out' if plan.repeated else '')
+                + (f'; the last {plan.unready} joint states left out (no {", ".join(needed[2:])} '
+                   'stamped at or after them)' if plan.unready else ''))
+            while rclpy.ok():
+                longest = _play_paced(messages, plan, publishers, clock_pub, answers,
+                                      timeout, Clock)
+                if not values['loop']:
+                    break
+            node.get_logger().info(f'{plan.ticks} ticks answered; the longest answer took '
+                                   f'{longest * 1e3:.1f} ms')
+        else:
+            node.get_logger().info(f'playing {len(messages)} messages of {len(topics)} topics '
+                                   f'from {args.bag} at rate {rate:g}')
+            while rclpy.ok():
+                _play_once(messages, publishers, clock_pub, rate, Clock)
+                if not values['loop']:
+                    break
         for pub in publishers.values():
             pub.wait_for_all_acked(Duration(seconds=1.0))
     except KeyboardInterrupt:
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
+            spinner.join()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def tick_topic(topics: dict[str, str]) -> str | None:
+    """Return the played joint-state topic (the ticks of paced playback), or None."""
+    for topic, msgtype in topics.items():
+        if topic.rsplit('/', 1)[-1] == JOINT_STATES and msgtype == 'sensor_msgs/msg/JointState':
+            return topic
+    return None
+
+
+def _spin(executor) -> None:
+    try:
+        executor.spin()
+    except Exception:       # shut down meanwhile
+        pass
+
+
+class Answers:
+    """The newest tick_time of the controller's controller_state, with a condition to wait on."""
+
+    def __init__(self, node, topic: str) -> None:
+        """Subscribe ``topic`` on ``node`` (spun by another thread)."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import Float64MultiArray
+        self.changed = threading.Condition()
+        self.tick_time = -float('inf')
+        self._subscription = node.create_subscription(
+            Float64MultiArray, topic, self._on_state,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+
+    def _on_state(self, msg) -> None:
+        labels = [dim.label for dim in msg.layout.dim]
+        if 'tick_time' not in labels or len(msg.data) != len(labels):
+            return
+        with self.changed:
+            self.tick_time = max(self.tick_time, float(msg.data[labels.index('tick_time')]))
+            self.changed.notify_all()
+
+    def wait_for_controller(self, timeout: float) -> bool:
+        """Return True once a publisher of the topic is matched, False after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        wake = threading.Event()
+        while self._subscription.get_publisher_count() == 0:
+            if time.monotonic() >= deadline:
+                return False
+            wake.wait(0.01)
+        return True
+
+    def wait(self, tick_ns: int, until: float) -> bool:
+        """Wait until the tick at ``tick_ns`` is answered or ``until`` (monotonic) passes."""
+        with self.changed:
+            while not pacing.answers(self.tick_time, tick_ns):
+                left = until - time.monotonic()
+                if left <= 0.0:
+                    return False
+                self.changed.wait(left)
+            return True
+
+    def reset(self) -> None:
+        """Forget the answers (playback starts again at the beginning)."""
+        with self.changed:
+            self.tick_time = -float('inf')
+
+
+def _wait_for_subscribers(publishers: dict, timeout: float) -> None:
+    """Wait until each publisher has a subscriber; raise PaceStall naming one that has none."""
+    deadline = time.monotonic() + timeout
+    wake = threading.Event()
+    for topic, pub in publishers.items():
+        while pub.get_subscription_count() == 0:
+            if time.monotonic() >= deadline:
+                raise PaceStall(f'no subscriber on {topic} after {timeout:g} s: the '
+                                'controller does not listen to it')
+            wake.wait(0.01)
+
+
+def _play_paced(messages: Sequence[Message], plan: pacing.Plan, publishers: dict, clock_pub,
+                answers: Answers, timeout: float, clock_type: type) -> float:
+    """Publish the plan's steps, each tick answered before the next; return the longest wait."""
+    import rclpy
+    from builtin_interfaces.msg import Time
+
+    answers.reset()
+    longest = 0.0
+    for step in plan.steps:
+        tick = None if step.tick_ns is None else clock_type(clock=Time(
+            sec=step.tick_ns // 1_000_000_000, nanosec=step.tick_ns % 1_000_000_000))
+        if tick is not None:
+            # The tick's time first: the controller's tick waits for its inputs (the
+            # pending-tick rule), and a setpoint is judged on the clock of its tick, never
+            # on a clock that has not started.
+            clock_pub.publish(tick)
+        for index in step.before:
+            topic, _msgtype, _log_ns, data = messages[index]
+            publishers[topic].publish(bytes(data))
+        if step.state is None:
+            continue
+        topic, _msgtype, _log_ns, data = messages[step.state]
+        start = time.monotonic()
+        deadline = start + timeout
+        while True:
+            publishers[topic].publish(bytes(data))
+            if answers.wait(step.tick_ns, min(deadline, time.monotonic() + RESEND_AFTER)):
+                break
+            if not rclpy.ok():
+                return longest
+            if time.monotonic() >= deadline:
+                raise PaceStall(
+                    f'the controller did not answer the tick at t = {step.tick_ns / 1e9:.9f} s '
+                    f'for {timeout:g} s (newest controller_state tick_time '
+                    f'{answers.tick_time:.9f} s)')
+            clock_pub.publish(tick)      # again, as the simulator after a stall
+        longest = max(longest, time.monotonic() - start)
+    return longest
 
 
 AHEAD_LIMIT_NS = 20_000_000
@@ -293,6 +485,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OrthosisError as exc:
         print(f'{PLAYER_NODE}: error: {exc}', file=sys.stderr)
         return 2
+    except PaceStall as exc:
+        print(f'{PLAYER_NODE}: error: {exc}', file=sys.stderr)
+        return 1
 
 
 if __name__ == '__main__':

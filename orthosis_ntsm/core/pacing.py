@@ -1,0 +1,177 @@
+# Copyright 2026 The orthosis_ntsm authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Paced playback into a lock-step controller, without ROS: which message goes out when.
+
+``orthosis_play --clock`` paces on a controller as the lock-step simulator does
+(doc/lockstep.md): each joint state of the bag is one tick. For the tick at t the player
+publishes ``/clock`` = t, then what the controller's pending-tick rule needs (every other
+message logged before the joint state, and each stamped topic up to its first message
+stamped at or after t), then the joint state; it plays the next tick only when the
+controller's ``controller_state`` for t is in. So the controller takes each tick with the
+data the recorded run had, however slow either process is, and never sees a joint state
+ahead of its clock.
+
+A joint state stamped no later than the tick before (the simulator republishing its state
+after a stall) is no tick and is left out; so are the ticks at the end of a bag that has no
+message of a stamped topic at or after them (a tick there would wait for it), and the
+messages of a stamped topic after the last tick (stamped beyond every tick, they serve
+none, and a burst of them would look like a reference jump).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+from orthosis_ntsm.errors import OrthosisError
+
+PACES = ('auto', 'controller', 'off')
+"""``auto``: pace when a controller is in the graph; ``controller``: always; ``off``: never."""
+
+ANSWER_TOLERANCE_NS = 1000
+"""
+A controller_state answers the tick at t when its tick_time [s] is at least t minus this.
+
+tick_time is a float64 of seconds: at a wall-clock stamp of 1.8e9 s its resolution is
+0.24 us, far below one control period.
+"""
+
+
+@dataclass(frozen=True)
+class Item:
+    """One message of the bag as the plan sees it: topic, log time and header stamp [ns]."""
+
+    topic: str
+    log_ns: int
+    stamp_ns: int | None
+
+
+@dataclass(frozen=True)
+class Step:
+    """One tick: publish ``before`` (bag indexes, in order), then ``state``, then /clock."""
+
+    tick_ns: int | None
+    """The tick (the joint state's stamp); None for the messages after the last tick."""
+    before: tuple[int, ...]
+    state: int | None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The steps of a paced playback and the joint states it leaves out."""
+
+    steps: tuple[Step, ...]
+    repeated: int
+    """Joint states stamped no later than the tick before: no tick, not played."""
+    unready: int
+    """Ticks left out at the end: a stamped topic has no message at or after them."""
+
+    @property
+    def ticks(self) -> int:
+        """Return the number of ticks played."""
+        return sum(1 for step in self.steps if step.tick_ns is not None)
+
+
+def plan(items: Sequence[Item], tick_topic: str, lead_topics: Sequence[str]) -> Plan:
+    """
+    Return the paced order of ``items`` (in log-time order).
+
+    ``tick_topic`` is the joint-state topic; ``lead_topics`` the stamped topics a tick
+    needs a message of stamped at or after it (the reference). A message of a lead topic
+    may go out before messages logged ahead of it, never before an earlier one of its own
+    topic; every other message keeps its log-time place before the next tick.
+    """
+    leads = [topic for topic in dict.fromkeys(lead_topics) if topic != tick_topic]
+    queues: dict[str, list[int]] = {topic: [] for topic in leads}
+    for index, item in enumerate(items):
+        if item.stamp_ns is None and (item.topic in queues or item.topic == tick_topic):
+            raise OrthosisError(f'{item.topic}: a message without a header stamp')
+        if item.topic in queues:
+            queues[item.topic].append(index)
+    reach = {topic: _suffix_max([items[i].stamp_ns for i in queue])
+             for topic, queue in queues.items()}
+    heads = dict.fromkeys(leads, 0)          # next unsent position in each queue
+    newest: dict[str, int] = {}              # the latest stamp sent on each lead topic
+    sent = [False] * len(items)
+    steps: list[Step] = []
+    repeated = unready = 0
+    last_tick: int | None = None
+    cursor = 0                               # the messages before it are decided
+
+    def send(index: int, out: list[int]) -> None:
+        sent[index] = True
+        out.append(index)
+        topic = items[index].topic
+        if topic in queues:
+            heads[topic] += 1
+            newest[topic] = max(newest.get(topic, items[index].stamp_ns),
+                                items[index].stamp_ns)
+
+    def reaches(topic: str, stamp: int) -> bool:
+        head = heads[topic]
+        return newest.get(topic, stamp - 1) >= stamp or (
+            head < len(queues[topic]) and reach[topic][head] >= stamp)
+
+    ticks = [i for i, item in enumerate(items) if item.topic == tick_topic]
+    for position, index in enumerate(ticks):
+        stamp = items[index].stamp_ns
+        if last_tick is not None and stamp <= last_tick:
+            repeated += 1
+            sent[index] = True
+            continue
+        if not all(reaches(topic, stamp) for topic in leads):
+            unready = sum(1 for later in ticks[position:] if last_tick is None
+                          or items[later].stamp_ns > last_tick)
+            break
+        out: list[int] = []
+        for earlier in range(cursor, index):
+            if not sent[earlier] and items[earlier].topic != tick_topic:
+                send(earlier, out)
+        cursor = index + 1
+        for topic in leads:
+            while newest.get(topic, stamp - 1) < stamp:
+                send(queues[topic][heads[topic]], out)
+        sent[index] = True
+        last_tick = stamp
+        steps.append(Step(stamp, tuple(sorted(out)), index))
+    # A message of a lead topic not sent by now serves no tick; the rest keep their order.
+    rest = tuple(i for i, item in enumerate(items)
+                 if not sent[i] and item.topic != tick_topic and item.topic not in queues)
+    if rest:
+        steps.append(Step(None, rest, None))
+    return Plan(tuple(steps), repeated, unready)
+
+
+def _suffix_max(values: Sequence[int]) -> list[int]:
+    """Return the largest of ``values[k:]`` for each k."""
+    out = list(values)
+    for k in range(len(out) - 2, -1, -1):
+        out[k] = max(out[k], out[k + 1])
+    return out
+
+
+def answers(tick_time: float, tick_ns: int) -> bool:
+    """Return True when a controller_state with ``tick_time`` [s] answers the tick [ns]."""
+    return tick_time * 1e9 >= tick_ns - ANSWER_TOLERANCE_NS
+
+
+def paced(pace: str, clock: bool, controller_found: bool, rate: float = 1.0) -> bool:
+    """
+    Return whether playback paces on the controller; raise OrthosisError naming a conflict.
+
+    ``auto`` paces when ``clock`` is on and a controller was found; ``controller`` always
+    (it needs ``clock``); ``off`` never. Paced playback runs at the controller's pace, so
+    a ``rate`` other than 1 is refused there.
+    """
+    if pace not in PACES:
+        raise OrthosisError(f'--pace {pace}: not one of {", ".join(PACES)}')
+    if pace == 'off' or (pace == 'auto' and not (clock and controller_found)):
+        return False
+    if not clock:
+        raise OrthosisError('--pace controller needs --clock: the controller ticks on the '
+                            'played /clock')
+    if rate != 1.0:
+        raise OrthosisError(f'--rate {rate:g}: paced playback runs at the controller\'s pace; '
+                            'give --pace off to play at a rate')
+    return True
