@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -164,7 +165,7 @@ def test_played_bytes_reach_a_live_subscriber_with_recorded_qos(bag, ros_env):
 
 @pytest.mark.ros
 def test_clock_drives_a_live_controller(bag, ros_env):
-    """With --clock a controller on use_sim_time ticks on the played data."""
+    """With --clock a controller on use_sim_time ticks on the played data, paced by it."""
     from rclpy.qos import QoSProfile
     from std_msgs.msg import Float64MultiArray
     if importlib.util.find_spec('orthosis_ntsm.nodes.controller') is None:
@@ -174,7 +175,7 @@ def test_clock_drives_a_live_controller(bag, ros_env):
         return {d.label: msg.data[i] for i, d in enumerate(msg.layout.dim)}
 
     def enough(got) -> bool:
-        return sum(1 for m in got if np.isfinite(labelled(m)['theta_d'])) >= 50
+        return sum(1 for m in got if np.isfinite(labelled(m)['theta_d'])) >= N
 
     listener = _Listener(int(ros_env['ROS_DOMAIN_ID']), '/controller_state',
                          Float64MultiArray, QoSProfile(depth=1000), enough)
@@ -192,22 +193,25 @@ def test_clock_drives_a_live_controller(bag, ros_env):
             listener.done.wait(0.05)
         player = subprocess.Popen(
             [sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(bag), '--clock',
-             '--rate', '0.5', '--wait-for', 'joint_states', 'reference', '/clock'],
+             '--topics', 'joint_states', 'reference', '--wait-for', 'joint_states',
+             'reference', '/clock'],
             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         assert listener.done.wait(60.0), f'{len(listener.received)} states received'
+        assert player.wait(60) == 0, player.stdout.read()
         ticks = [labelled(m) for m in listener.received]
         ticks = [x for x in ticks if np.isfinite(x['theta_d'])]
         t = np.array([x['tick_time'] for x in ticks])
-        # The ticks run on the played /clock, i.e. the recorded stamps 1.000 ... 1.399 s.
-        assert np.all((t >= 1.0 - 1e-9) & (t <= 1.0 + N * 1e-3))
+        # Paced, each recorded state is one tick on the played /clock: its stamp.
+        np.testing.assert_allclose(np.sort(t), 1.0 + 1e-3 * np.arange(N), atol=1e-9)
         # The controller used the played reference and joint state: theta_d of the bag
         # at the tick time, and e = theta_d - theta = -0.1 rad.
         np.testing.assert_allclose([x['theta_d'] for x in ticks],
                                    np.pi / 4 + np.pi / 6 * np.sin(t), atol=2e-3)
         np.testing.assert_allclose([x['e'] for x in ticks], -0.1, atol=2e-3)
         # The joint is recorded 0.1 rad above a reference moving up at ~0.45 rad/s, with
-        # velocity 0: s = e + 3 |e_dot|^1.5 ~ -0.1 + 0.9 > 0 (eq. (15)), so the law pushes up.
-        assert all(x['u_raw'] > 0.0 for x in ticks)
+        # velocity 0: s = e + 3 |e_dot|^1.5 ~ -0.1 + 0.9 > 0 (eq. (15)), so the law pushes
+        # up over the first 50 ms (later theta_d_dot = (pi/6) cos t falls and s with it).
+        assert all(x['u_raw'] > 0.0 for x in ticks if x['tick_time'] < 1.05)
     finally:
         for proc in (player, controller):
             if proc is not None and proc.poll() is None:
@@ -218,3 +222,27 @@ def test_clock_drives_a_live_controller(bag, ros_env):
                     proc.kill()
                     proc.wait()
         listener.close()
+
+
+@pytest.mark.ros
+def test_paced_playback_without_a_controller_exits_1_naming_it(bag, ros_env):
+    started = time.monotonic()
+    out = subprocess.run(
+        [sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(bag), '--clock', '--topics',
+         'joint_states', 'reference', '--pace', 'controller', '--answer-timeout', '1'],
+        env=ros_env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert out.stderr.strip().splitlines()[-1] == (
+        'orthosis_play: error: no controller: nothing publishes /controller_state after 1 s')
+    assert time.monotonic() - started < 30.0
+
+
+@pytest.mark.parametrize('options,fault', [
+    (['--clock', '--pace', 'controller', '--rate', '2'], '--rate 2: paced playback runs at the '),
+    (['--pace', 'controller'], '--pace controller needs --clock'),
+])
+def test_a_pacing_conflict_is_a_one_line_error(bag, options, fault):
+    out = subprocess.run([sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(bag),
+                          *options], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert out.stderr.strip().count('\n') == 0 and fault in out.stderr
