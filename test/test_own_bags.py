@@ -1,19 +1,23 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The package's own bags, end to end: a lock-step run of orthosis_experiment, then its bag.
+The package's own bags, end to end: runs of orthosis_experiment, then their bags.
 
-The run must leave a complete bag (the runner checks it), with each message logged at its
-own receive time; orthosis_replay with the run's gains reproduces the recorded commands
-stamp by stamp; and the bag played into a controller (tuning by playback) gives, tick by
-tick, the commands orthosis_replay computes for the same gains.
+The lock-step run must leave a complete bag (the runner checks it), with each message
+logged at its own receive time; orthosis_replay with the run's gains reproduces the
+recorded commands stamp by stamp. A lock-step and a real-time bag played into a controller
+(tuning by playback, paced on the controller) run through without a fault and give, tick
+by tick, the commands the offline replay computes for the same gains, with the observer
+fed the law's own commands as the controller feeds it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
+import re
 import subprocess
 import sys
 import threading
@@ -23,7 +27,7 @@ import pytest
 
 from orthosis_ntsm.bag.check import check_lockstep
 from orthosis_ntsm.bag.reader import read_series
-from orthosis_ntsm.cli.replay import replay_bag
+from orthosis_ntsm.cli.replay import _settings, replay, replay_bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = 3.0
@@ -110,48 +114,148 @@ class StateListener:
         rclpy.try_shutdown(context=self.context)
 
 
-@pytest.mark.xfail(reason='not solved yet: the player runs free, so the controller takes '
-                          'joint states up to ~70 ms ahead of its /clock (time source, best '
-                          'effort, depth 1) and latches clock_backwards')
-def test_playback_into_a_controller_gives_replays_commands(run_dir, ros_env):
+def exact_inputs(run, bag: Path):
+    """
+    Return ``run`` with every joint state of the bag on its stamp in integer ns, and those.
+
+    What the controller takes at each tick: the joint state and the newest setpoint
+    stamped at or before it, carried by its Taylor terms, over time steps of integer ns.
+    ``load_run`` differs in two ways a replay of a real-time bag shows: it keeps stamps as
+    float64 seconds (at 1.8e9 s a resolution of 0.24 us, so time steps off by up to
+    2.4e-4 of a period and theta_d by ~1e-8 rad), and it leaves out the joint states
+    inside a gap of the recorded setpoints (a recorder that fell behind loses some).
+    """
+    from rosbags.typesys import get_typestore, Stores
+    from orthosis_ntsm.bag.reader import iter_raw
+    from orthosis_ntsm.core.reference import carried
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+
+    def stamped(topic: str) -> dict[int, object]:
+        out = {}
+        for _topic, msgtype, _log, data in iter_raw(bag, [topic]):
+            msg = store.deserialize_cdr(bytes(data), msgtype)
+            out[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = msg
+        return out
+
+    states, references = stamped('/joint_states'), stamped('/reference')
+    t_ns = np.array(sorted(states), dtype=np.int64)
+    ref_ns = np.array(sorted(references), dtype=np.int64)
+    assert ref_ns[0] <= t_ns[0]                  # every tick has a setpoint
+    inputs = np.empty((len(t_ns), 5))
+    for k, t in enumerate(t_ns):
+        newest = int(ref_ns[np.searchsorted(ref_ns, t, side='right') - 1])
+        point = references[newest].points[0]
+        state = states[int(t)]
+        inputs[k, :2] = state.position[0], state.velocity[0] if len(state.velocity) else np.nan
+        inputs[k, 2:] = carried((float(point.positions[0]), float(point.velocities[0]),
+                                 float(point.accelerations[0])), int(t - newest) / 1e9)
+    exact = dataclasses.replace(run, t=(t_ns - t_ns[0]) / 1e9, t0_stamp=float(t_ns[0]) / 1e9,
+                                theta=inputs[:, 0], theta_dot=inputs[:, 1],
+                                theta_d=inputs[:, 2], theta_d_dot=inputs[:, 3],
+                                theta_d_ddot=inputs[:, 4], current=None)
+    return exact, t_ns
+
+
+def play_into_controller(run_dir: Path, ros_env: dict, gains: dict) -> tuple[dict, str, str]:
+    """
+    Play the bag paced into a sim-time controller with ``gains``; return what it did.
+
+    Returns {tick [us]: (u, state)}, the controller's log and the player's output. The
+    controller gets the run's law, limit and filter, and the stall watchdog of
+    orthosis_experiment's lock-step (paced playback is a lock-step loop).
+    """
+    from orthosis_ntsm.cli.experiment import CONTROLLER_STALL_TIMEOUT
     manifest = json.loads((run_dir / 'manifest.json').read_text())
     settings = manifest['parameters']['/ntsm_controller']
-    run, summary = replay_bag(str(run_dir), gains=TUNED)
-    expected = dict(zip(np.round(run.t + run.t0_stamp, 9), summary['_series']['u']))
     listener = StateListener(int(ros_env['ROS_DOMAIN_ID']))
-    params = ['use_sim_time:=true', 'autostart:=true', f"lambda:={TUNED['lambda']}"] + [
-        f'{name}:={settings[name]}' for name in ('current_limit', 'filter_cutoff_hz',
-                                                 'law', 'stall_timeout')]
+    params = ['use_sim_time:=true', 'autostart:=true',
+              f'stall_timeout:={CONTROLLER_STALL_TIMEOUT}'] + [
+        f'{name}:={value}' for name, value in gains.items()] + [
+        f'{name}:={settings[name]}' for name in ('current_limit', 'filter_cutoff_hz', 'law')]
     controller = subprocess.Popen(
         [sys.executable, '-m', 'orthosis_ntsm.nodes.controller', '--ros-args',
          *[arg for p in params for arg in ('-p', p)]],
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    player = None
     try:
         while not listener.node.count_publishers('/controller_state'):
             assert controller.poll() is None, controller.stdout.read()
             threading.Event().wait(0.05)
+        # The README's recipe: the controller is up, the player paces on it.
         player = subprocess.run(
             [sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(run_dir / 'bag'),
              '--clock', '--topics', 'joint_states', 'reference', '--wait-for', 'joint_states',
-             'reference', '/clock'], env=ros_env, capture_output=True, text=True, timeout=120)
+             'reference', '/clock'], env=ros_env, capture_output=True, text=True, timeout=300)
         assert player.returncode == 0, player.stdout + player.stderr
-        last = max(expected)
+        # The player saw each answer before it ended; the listener may trail it a little.
+        paced = int(re.search(r'(\d+) ticks answered', player.stderr).group(1))
         deadline = threading.Event()
-        for _ in range(100):
-            if max(listener.ticks, default=0.0) >= last - 1e-6:
+        for _ in range(600):
+            if len(listener.ticks) >= paced:
                 break
             deadline.wait(0.05)
-        ticks = dict(listener.ticks)
+        ticks = {int(round(t * 1e6)): value for t, value in listener.ticks.items()}
     finally:
         controller.terminate()
         log = controller.communicate(timeout=20)[0]
         listener.close()
-    assert 'FAULT' not in log, log[-2000:]
-    common = sorted(set(np.round(list(ticks), 9)) & set(expected))
-    assert len(common) >= 0.99 * len(expected), (len(common), len(expected))
-    played = {round(t, 9): u for t, (u, _state) in ticks.items()}
-    states = {round(t, 9): state for t, (_u, state) in ticks.items()}
-    assert all(states[t] == 1.0 for t in common)                    # ENABLED throughout
-    difference = max(abs(played[t] - expected[t]) for t in common)
+    return ticks, log, player.stderr
+
+
+def _realtime_run_dir(tmp_path_factory) -> Path:
+    from conftest import _DOMAIN_IDS
+    out = tmp_path_factory.mktemp('own_rt') / 'run'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    # Watchdogs of 0.5 s: a loaded machine's pauses then leave the run's controller
+    # enabled, so the orthosis keeps tracking and the whole bag is one to tune on.
+    done = subprocess.run(
+        [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', 'dummy',
+         '--mode', 'realtime', '--duration', str(DURATION), '--out', str(out),
+         '--domain-id', str(next(_DOMAIN_IDS)), '--param', 'controller.state_timeout:=0.5',
+         '--param', 'controller.stall_timeout:=0.5'],
+        env=env, capture_output=True, text=True, timeout=300)
+    manifest = json.loads((out / 'manifest.json').read_text())
+    # A real-time bag of a loaded machine may have joint-state gaps (the runner says so
+    # and exits 1); what it holds is what a rig's bag holds. The nodes must have run through.
+    assert not manifest.get('died') and not any(manifest['exit_codes'].values()), \
+        done.stdout[-3000:]
+    assert manifest['mode'] == 'realtime'
+    return out
+
+
+@pytest.fixture(scope='module')
+def realtime_dir(tmp_path_factory) -> Path:
+    return _realtime_run_dir(tmp_path_factory)
+
+
+@pytest.mark.parametrize('mode,gains', [('lockstep', {}), ('lockstep', TUNED),
+                                        ('realtime', TUNED)])
+def test_playback_into_a_controller_gives_replays_commands(mode, gains, request, ros_env):
+    run_dir = request.getfixturevalue('run_dir' if mode == 'lockstep' else 'realtime_dir')
+    run, summary = replay_bag(str(run_dir), gains=gains)
+    exact, t_ns = exact_inputs(run, run_dir / 'bag')
+    # As the controller: the observer's input is the law's own command (current=None),
+    # not the recorded one orthosis_replay feeds it (the plant got that one).
+    own = replay(exact, summary['law'], {**run.gains, **gains}, _settings(run))['u']
+    expected = dict(zip((int(round(t / 1e3)) for t in t_ns), own))
+    ticks, log, player = play_into_controller(run_dir, ros_env, gains)
+    # After the bag the player is silent, and the stall watchdog may fault the idle
+    # controller (as when a simulator stops); nothing else may fault it, and every tick of
+    # the bag found it ENABLED (a fault latches).
+    faults = [line for line in log.splitlines() if 'FAULT' in line]
+    assert all('FAULT (state_stalled)' in line for line in faults), log[-2000:]
+    assert 'stamped at or after them' not in player, player[-2000:]   # no tick left out
+    assert set(ticks) == set(expected), (len(ticks), len(expected))
+    not_enabled = sorted((t, state) for t, (_u, state) in ticks.items() if state != 1.0)
+    assert not_enabled == [], (len(not_enabled), not_enabled[:3], min(ticks), log[-1500:])
+    difference = max(abs(ticks[t][0] - expected[t]) for t in expected)
     assert difference < 1e-9, difference
+    if mode == 'lockstep' and not gains:
+        # The run's own gains: the law's commands are the recorded ones, so the observer
+        # inputs agree too, and playback gives orthosis_replay's commands and the run's.
+        keys = [int(round((t + run.t0_stamp) * 1e6)) for t in run.t]
+        assert set(keys) == set(expected)
+        replayed = dict(zip(keys, summary['_series']['u']))
+        recorded = dict(zip(keys, summary['_series']['recorded']))
+        assert max(abs(ticks[t][0] - replayed[t]) for t in expected) < 1e-9
+        assert max(abs(ticks[t][0] - recorded[t]) for t in expected) < 1e-9

@@ -5,9 +5,9 @@ Paced playback into a lock-step controller, without ROS: which message goes out 
 
 ``orthosis_play --clock`` paces on a controller as the lock-step simulator does
 (doc/lockstep.md): each joint state of the bag is one tick. For the tick at t the player
-publishes ``/clock`` = t, then what the controller's pending-tick rule needs (every other
-message logged before the joint state, and each stamped topic up to its first message
-stamped at or after t), then the joint state; it plays the next tick only when the
+publishes ``/clock`` = t, then what the controller's pending-tick rule needs (each stamped
+topic up to its first message stamped at or after t, and every unstamped message logged
+before the joint state), then the joint state; it plays the next tick only when the
 controller's ``controller_state`` for t is in. So the controller takes each tick with the
 data the recorded run had, however slow either process is, and never sees a joint state
 ahead of its clock.
@@ -78,9 +78,11 @@ def plan(items: Sequence[Item], tick_topic: str, lead_topics: Sequence[str]) -> 
     Return the paced order of ``items`` (in log-time order).
 
     ``tick_topic`` is the joint-state topic; ``lead_topics`` the stamped topics a tick
-    needs a message of stamped at or after it (the reference). A message of a lead topic
-    may go out before messages logged ahead of it, never before an earlier one of its own
-    topic; every other message keeps its log-time place before the next tick.
+    needs a message of stamped at or after it (the reference). A lead topic goes out in
+    its own order as the ticks need it, never further ahead: a recorder that fell behind
+    logs setpoints seconds ahead of the states, and a setpoint far ahead of the clock is
+    judged by its value carried back to the clock. Every other message keeps its log-time
+    place before the next tick.
     """
     leads = [topic for topic in dict.fromkeys(lead_topics) if topic != tick_topic]
     queues: dict[str, list[int]] = {topic: [] for topic in leads}
@@ -126,7 +128,8 @@ def plan(items: Sequence[Item], tick_topic: str, lead_topics: Sequence[str]) -> 
             break
         out: list[int] = []
         for earlier in range(cursor, index):
-            if not sent[earlier] and items[earlier].topic != tick_topic:
+            if not sent[earlier] and items[earlier].topic not in queues and \
+                    items[earlier].topic != tick_topic:
                 send(earlier, out)
         cursor = index + 1
         for topic in leads:

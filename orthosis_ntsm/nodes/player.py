@@ -385,6 +385,7 @@ def _play_paced(messages: Sequence[Message], plan: pacing.Plan, publishers: dict
     """Publish the plan's steps, each tick answered before the next; return the longest wait."""
     import rclpy
     from builtin_interfaces.msg import Time
+    from rclpy.duration import Duration
 
     answers.reset()
     longest = 0.0
@@ -399,6 +400,13 @@ def _play_paced(messages: Sequence[Message], plan: pacing.Plan, publishers: dict
         for index in step.before:
             topic, _msgtype, _log_ns, data = messages[index]
             publishers[topic].publish(bytes(data))
+        if step is plan.steps[0]:
+            # A subscriber this player has matched may not have matched it yet, and drops
+            # what comes meanwhile: the first tick's setpoints must be in before its state.
+            for topic in {messages[index][0] for index in step.before}:
+                publishers[topic].wait_for_all_acked(Duration(seconds=timeout))
+            if tick is not None:
+                clock_pub.publish(tick)
         if step.state is None:
             continue
         topic, _msgtype, _log_ns, data = messages[step.state]
