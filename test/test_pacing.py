@@ -15,7 +15,7 @@ JS, REF, TAU = '/joint_states', '/reference', '/human_torque'
 
 def lockstep_bag(n: int = 40, lead: int = 100) -> list[Item]:
     """
-    A lock-step bag as orthosis_experiment records it, in log-time order.
+    Return a lock-step bag as orthosis_experiment records it, in log-time order.
 
     States stamped 1.000, 1.001, ... s; setpoints on a 10 ms grid stamped ``lead`` ms ahead
     of the clock that sent them, in 10 ms batches; human_torque unstamped after each state;
@@ -106,3 +106,13 @@ def test_pacing_needs_the_clock_and_refuses_a_rate():
         paced('controller', False, True)
     with pytest.raises(OrthosisError, match='--pace fast: not one of auto, controller, off'):
         paced('fast', True, True)
+
+
+def test_setpoints_older_than_the_first_ticks_are_not_played():
+    # A trajectory started before the simulator: setpoints from 0.9 s, states from 1.0005 s.
+    items = [Item(REF, k, (900 + 10 * k) * MS) for k in range(12)]
+    items += [Item(JS, 2000 * MS + k, 1000 * MS + 500_000 + k * MS) for k in range(3)]
+    result = plan(items, JS, [REF])
+    first = result.steps[0]
+    assert [items[i].stamp_ns for i in first.before] == [1000 * MS, 1010 * MS]
+    assert result.ticks == 3 and all(i >= 10 for step in result.steps for i in step.before)

@@ -13,7 +13,8 @@ data the recorded run had, however slow either process is, and never sees a join
 ahead of its clock.
 
 A joint state stamped no later than the tick before (the simulator republishing its state
-after a stall) is no tick and is left out; so are the ticks at the end of a bag that has no
+after a stall) is no tick and is left out, as are the setpoints older than the newest one
+at or before the first tick (no tick uses them); so are the ticks at the end of a bag that has no
 message of a stamped topic at or after them (a tick there would wait for it), and the
 messages of a stamped topic after the last tick (stamped beyond every tick, they serve
 none, and a burst of them would look like a reference jump).
@@ -116,6 +117,15 @@ def plan(items: Sequence[Item], tick_topic: str, lead_topics: Sequence[str]) -> 
             head < len(queues[topic]) and reach[topic][head] >= stamp)
 
     ticks = [i for i, item in enumerate(items) if item.topic == tick_topic]
+    if ticks:
+        # Before the first tick, only the newest setpoint at or before it matters: no
+        # tick takes an older one (the controller uses the newest stamped <= the tick).
+        first = items[ticks[0]].stamp_ns
+        for topic, queue in queues.items():
+            older = [k for k, i in enumerate(queue) if items[i].stamp_ns <= first]
+            for k in older[:-1]:
+                sent[queue[k]] = True
+            heads[topic] = max(len(older) - 1, 0)
     for position, index in enumerate(ticks):
         stamp = items[index].stamp_ns
         if last_tick is not None and stamp <= last_tick:

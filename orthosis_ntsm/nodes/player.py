@@ -280,7 +280,7 @@ def _run(args: argparse.Namespace, ros_args: list[str]) -> int:
                    'stamped at or after them)' if plan.unready else ''))
             while rclpy.ok():
                 longest = _play_paced(messages, plan, publishers, clock_pub, answers,
-                                      timeout, Clock)
+                                      timeout, Clock, frozenset(needed[2:]))
                 if not values['loop']:
                     break
             node.get_logger().info(f'{plan.ticks} ticks answered; the longest answer took '
@@ -381,11 +381,16 @@ def _wait_for_subscribers(publishers: dict, timeout: float) -> None:
 
 
 def _play_paced(messages: Sequence[Message], plan: pacing.Plan, publishers: dict, clock_pub,
-                answers: Answers, timeout: float, clock_type: type) -> float:
-    """Publish the plan's steps, each tick answered before the next; return the longest wait."""
+                answers: Answers, timeout: float, clock_type: type,
+                resend: frozenset = frozenset()) -> float:
+    """
+    Publish the plan's steps, each tick answered before the next; return the longest wait.
+
+    An unanswered tick's joint state, /clock and messages of the ``resend`` topics (the
+    setpoints: a second copy is refused as stale, never used twice) go out again.
+    """
     import rclpy
     from builtin_interfaces.msg import Time
-    from rclpy.duration import Duration
 
     answers.reset()
     longest = 0.0
@@ -400,13 +405,6 @@ def _play_paced(messages: Sequence[Message], plan: pacing.Plan, publishers: dict
         for index in step.before:
             topic, _msgtype, _log_ns, data = messages[index]
             publishers[topic].publish(bytes(data))
-        if step is plan.steps[0]:
-            # A subscriber this player has matched may not have matched it yet, and drops
-            # what comes meanwhile: the first tick's setpoints must be in before its state.
-            for topic in {messages[index][0] for index in step.before}:
-                publishers[topic].wait_for_all_acked(Duration(seconds=timeout))
-            if tick is not None:
-                clock_pub.publish(tick)
         if step.state is None:
             continue
         topic, _msgtype, _log_ns, data = messages[step.state]
@@ -423,7 +421,12 @@ def _play_paced(messages: Sequence[Message], plan: pacing.Plan, publishers: dict
                     f'the controller did not answer the tick at t = {step.tick_ns / 1e9:.9f} s '
                     f'for {timeout:g} s (newest controller_state tick_time '
                     f'{answers.tick_time:.9f} s)')
-            clock_pub.publish(tick)      # again, as the simulator after a stall
+            # Again, as the simulator after a stall, with the tick's setpoints: a subscriber
+            # this player has matched may not have matched it yet and dropped them.
+            clock_pub.publish(tick)
+            for index in step.before:
+                if messages[index][0] in resend:
+                    publishers[messages[index][0]].publish(bytes(messages[index][3]))
         longest = max(longest, time.monotonic() - start)
     return longest
 
