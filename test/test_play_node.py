@@ -246,3 +246,41 @@ def test_a_pacing_conflict_is_a_one_line_error(bag, options, fault):
                           *options], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out.stdout + out.stderr
     assert out.stderr.strip().count('\n') == 0 and fault in out.stderr
+
+
+class _SilentController(SpunNode):
+    """Subscribes what a controller does and publishes controller_state, never answering."""
+
+    def __init__(self, domain_id: int) -> None:
+        from rclpy.qos import QoSProfile
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        from trajectory_msgs.msg import JointTrajectory
+        super().__init__(domain_id, 'silent_controller')
+        self.states: list = []
+        self.node.create_subscription(JointState, '/joint_states', self.states.append,
+                                      QoSProfile(depth=100))
+        self.node.create_subscription(JointTrajectory, '/reference', lambda _m: None,
+                                      QoSProfile(depth=100))
+        self.node.create_subscription(Clock, '/clock', lambda _m: None, QoSProfile(depth=10))
+        self.node.create_publisher(Float64MultiArray, '/controller_state', QoSProfile(depth=10))
+        self.start()
+
+
+@pytest.mark.ros
+def test_a_controller_that_stops_answering_ends_paced_playback_naming_the_tick(bag, ros_env):
+    silent = _SilentController(int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        out = subprocess.run(
+            [sys.executable, '-m', 'orthosis_ntsm.nodes.player', str(bag), '--clock',
+             '--topics', 'joint_states', 'reference', '--answer-timeout', '1'],
+            env=ros_env, capture_output=True, text=True, timeout=60)
+    finally:
+        silent.close()
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert out.stderr.strip().splitlines()[-1].startswith(
+        'orthosis_play: error: the controller did not answer the tick at t = 1.000000000 s '
+        'for 1 s'), out.stderr
+    # The first tick's joint state went out, and again after each 0.2 s without an answer.
+    assert len(silent.states) >= 3, len(silent.states)
