@@ -15,8 +15,9 @@ uses the log time instead). With a controller in the graph (``--pace auto``, the
 default with ``--clock``) playback paces on it as the lock-step simulator does: one joint
 state per tick, the next once the controller's ``controller_state`` answered it
 (:mod:`orthosis_ntsm.core.pacing`), so its commands are those of the offline loop on the
-same inputs. Change a controller's gains meanwhile with ``ros2 param set``. ``--wait-for TOPIC`` holds playback until those topics have a
-subscriber, so nothing is published into the void. Each option is also a ROS parameter of
+same inputs. Change a controller's gains meanwhile with ``ros2 param set``.
+``--wait-for TOPIC`` holds playback until those topics have a subscriber, so nothing is
+published into the void. Each option is also a ROS parameter of
 the node (:data:`orthosis_ntsm.core.node_params.PLAYER_PARAMS`).
 """
 
