@@ -50,7 +50,7 @@ class Item:
 
 @dataclass(frozen=True)
 class Step:
-    """One tick: publish ``before`` (bag indexes, in order), then ``state``, then /clock."""
+    """One tick: /clock = ``tick_ns``, then ``before`` (bag indexes, in order), then ``state``."""
 
     tick_ns: int | None
     """The tick (the joint state's stamp); None for the messages after the last tick."""
