@@ -35,16 +35,22 @@ TUNED = {'lambda': 3.0}
 """The gain changed for the playback (eq. (6)'s input gain)."""
 
 
-@pytest.fixture(scope='module')
-def run_dir(tmp_path_factory) -> Path:
+def experiment(tmp_path_factory, mode: str, *params: str) -> tuple[Path, object]:
+    """Run orthosis_experiment on the dummy for DURATION in ``mode``; return (DIR, result)."""
     from conftest import _DOMAIN_IDS
-    out = tmp_path_factory.mktemp('own') / 'run'
+    out = tmp_path_factory.mktemp(f'own_{mode}') / 'run'
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     done = subprocess.run(
         [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', 'dummy',
-         '--mode', 'lockstep', '--duration', str(DURATION), '--out', str(out),
-         '--domain-id', str(next(_DOMAIN_IDS))],
+         '--mode', mode, '--duration', str(DURATION), '--out', str(out),
+         '--domain-id', str(next(_DOMAIN_IDS)), *params],
         env=env, capture_output=True, text=True, timeout=300)
+    return out, done
+
+
+@pytest.fixture(scope='module')
+def run_dir(tmp_path_factory) -> Path:
+    out, done = experiment(tmp_path_factory, 'lockstep')
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
     return out
 
@@ -203,17 +209,11 @@ def play_into_controller(run_dir: Path, ros_env: dict, gains: dict) -> tuple[dic
 
 
 def _realtime_run_dir(tmp_path_factory) -> Path:
-    from conftest import _DOMAIN_IDS
-    out = tmp_path_factory.mktemp('own_rt') / 'run'
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     # Watchdogs of 0.5 s: a loaded machine's pauses then leave the run's controller
     # enabled, so the orthosis keeps tracking and the whole bag is one to tune on.
-    done = subprocess.run(
-        [sys.executable, '-m', 'orthosis_ntsm.cli.experiment', '--scenario', 'dummy',
-         '--mode', 'realtime', '--duration', str(DURATION), '--out', str(out),
-         '--domain-id', str(next(_DOMAIN_IDS)), '--param', 'controller.state_timeout:=0.5',
-         '--param', 'controller.stall_timeout:=0.5'],
-        env=env, capture_output=True, text=True, timeout=300)
+    out, done = experiment(tmp_path_factory, 'realtime',
+                           '--param', 'controller.state_timeout:=0.5',
+                           '--param', 'controller.stall_timeout:=0.5')
     manifest = json.loads((out / 'manifest.json').read_text())
     # A real-time bag of a loaded machine may have joint-state gaps (the runner says so
     # and exits 1); what it holds is what a rig's bag holds. The nodes must have run through.
