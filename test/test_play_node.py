@@ -21,7 +21,7 @@ from rosbags.typesys import get_typestore, Stores
 
 from orthosis_ntsm.bag.reader import iter_raw
 from orthosis_ntsm.bag.writer import qos_yaml
-from orthosis_ntsm.nodes.player import load_messages, offered_qos
+from orthosis_ntsm.bag.playback import load_messages, offered_qos
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ros_helpers import SpunNode  # noqa: E402

@@ -26,16 +26,18 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import struct
 import sys
 import threading
 import time
-from typing import Any, Iterable, Sequence
+from typing import Sequence
 
-from rosbags.typesys import get_typestore, Stores
-import yaml
-
-from orthosis_ntsm.bag.reader import bag_info, iter_raw
+from orthosis_ntsm.bag.playback import clock_topics
+from orthosis_ntsm.bag.playback import has_header
+from orthosis_ntsm.bag.playback import header_stamp_ns
+from orthosis_ntsm.bag.playback import load_messages
+from orthosis_ntsm.bag.playback import Message
+from orthosis_ntsm.bag.playback import offered_qos
+from orthosis_ntsm.bag.reader import bag_info
 from orthosis_ntsm.errors import BagError, OrthosisError
 from orthosis_ntsm.ros.env import node_profile
 from orthosis_ntsm.core.node_params import PLAYER_PARAMS
@@ -46,17 +48,8 @@ from orthosis_ntsm.core.topics import CONTROLLER_STATE
 from orthosis_ntsm.core.topics import JOINT_STATES
 from orthosis_ntsm.core.topics import PLAYER_NODE
 
-Message = tuple[str, str, int, bytes]
 CLOCK_STEP_NS = 1
 """With --clock, /clock goes out before a message whose time is later than the last."""
-_TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-
-_HISTORY = {'keep_last': 'KEEP_LAST', 'keep_all': 'KEEP_ALL', '1': 'KEEP_LAST',
-            '2': 'KEEP_ALL'}
-_RELIABILITY = {'reliable': 'RELIABLE', 'best_effort': 'BEST_EFFORT', '1': 'RELIABLE',
-                '2': 'BEST_EFFORT'}
-_DURABILITY = {'transient_local': 'TRANSIENT_LOCAL', 'volatile': 'VOLATILE',
-               '1': 'TRANSIENT_LOCAL', '2': 'VOLATILE'}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,74 +91,6 @@ def overrides(args: argparse.Namespace) -> list:
     given = {spec.name: getattr(args, spec.name) for spec in PLAYER_PARAMS}
     return [Parameter(name, value=list(value) if isinstance(value, list) else value)
             for name, value in given.items() if value is not None]
-
-
-def load_messages(bag: str, topics: Iterable[str] | None = None, start: float = 0.0,
-                  clock: bool = False) -> list[Message]:
-    """Return the messages to play: (topic, type, log time [ns], CDR), in log-time order."""
-    if start < 0.0:
-        raise OrthosisError(f'--start must be >= 0 s, got {start:g}')
-    messages = list(iter_raw(bag, None if topics is None else list(topics)))
-    if clock:
-        messages = [m for m in messages if m[0] != CLOCK]
-    if not messages:
-        raise BagError(f'{bag}: nothing to play')
-    first = messages[0][2]
-    cut = first + int(round(start * 1e9))
-    messages = [m for m in messages if m[2] >= cut]
-    if not messages:
-        raise BagError(f'{bag}: empty time range: the bag ends before --start {start:g} s')
-    return messages
-
-
-def offered_qos(text: str) -> dict[str, Any] | None:
-    """
-    Return history, depth, reliability and durability offered when the topic was recorded.
-
-    With several publishers the weakest guarantee wins (best effort over reliable,
-    volatile over transient local), as ros2 bag play adapts. None when nothing was recorded.
-    """
-    if not text:
-        return None
-    try:
-        profiles = yaml.safe_load(text)
-    except yaml.YAMLError:
-        return None
-    if not isinstance(profiles, list) or not profiles:
-        return None
-    chosen: dict[str, Any] = {'history': 'KEEP_LAST', 'depth': 0, 'reliability': 'RELIABLE',
-                              'durability': 'TRANSIENT_LOCAL'}
-    for profile in profiles:
-        if not isinstance(profile, dict):
-            continue
-        if _HISTORY.get(str(profile.get('history', '')).lower()) == 'KEEP_ALL':
-            chosen['history'] = 'KEEP_ALL'
-        depth = profile.get('depth')
-        if isinstance(depth, int) and not isinstance(depth, bool):
-            chosen['depth'] = max(chosen['depth'], depth)
-        if _RELIABILITY.get(str(profile.get('reliability', '')).lower()) == 'BEST_EFFORT':
-            chosen['reliability'] = 'BEST_EFFORT'
-        if _DURABILITY.get(str(profile.get('durability', '')).lower()) != 'TRANSIENT_LOCAL':
-            chosen['durability'] = 'VOLATILE'
-    chosen['depth'] = chosen['depth'] or 10
-    return chosen
-
-
-def has_header(msgtype: str) -> bool:
-    """Return whether messages of ``msgtype`` start with a std_msgs/Header."""
-    try:
-        fields = _TYPESTORE.fielddefs[msgtype][1]
-    except KeyError:
-        return False
-    return bool(fields) and fields[0][0] == 'header'
-
-
-def header_stamp_ns(data: bytes) -> int | None:
-    """Return header.stamp [ns] of a CDR message that starts with a Header."""
-    if len(data) < 12:
-        return None
-    sec, nanosec = struct.unpack_from('<iI', data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def message_class(msgtype: str) -> type:
@@ -433,30 +358,6 @@ def _play_paced(messages: Sequence[Message], plan: pacing.Plan, publishers: dict
                     publishers[messages[index][0]].publish(bytes(messages[index][3]))
         longest = max(longest, time.monotonic() - start)
     return longest
-
-
-AHEAD_LIMIT_NS = 20_000_000
-"""A topic stamped this much [ns] ahead of its log times (median) is published ahead."""
-
-
-def clock_topics(messages: Sequence[Message]) -> dict[str, bool]:
-    """
-    Return ``{topic: True}`` for the topics whose header stamps drive ``--clock``.
-
-    A stamped topic drives it unless its stamps run ahead of its log times, as setpoints a
-    trajectory publishes ahead of the clock do (``lead``): their stamps would move the
-    clock past the states. Other topics move it by log time only when nothing is stamped.
-    """
-    leads: dict[str, list[int]] = {}
-    types = {topic: msgtype for topic, msgtype, _, _ in messages}
-    for topic, msgtype, log_ns, data in messages:
-        if has_header(msgtype) and len(leads.setdefault(topic, [])) < 1000:
-            stamp = header_stamp_ns(data)
-            if stamp is not None:
-                leads[topic].append(stamp - log_ns)
-    driving = {topic for topic, values in leads.items()
-               if values and sorted(values)[len(values) // 2] <= AHEAD_LIMIT_NS}
-    return {topic: topic in driving for topic in types}
 
 
 def _play_once(messages: Sequence[Message], publishers: dict, clock_pub, rate: float,
