@@ -78,6 +78,9 @@ def iter_batch(cases: Sequence[Case],
     for i, case in enumerate(cases):
         key = (case.scenario.control_period, case.scenario.substeps, case.steps)
         groups.setdefault(key, []).append(i)
+    for members in groups.values():
+        # the runs with a passive knee first: the plant's exponentials then take a block
+        members.sort(key=lambda i: cases[i].scenario.plant.passive_knee is None)
     for (dt, substeps, steps), members in groups.items():
         group = [cases[i] for i in members]
         yield from zip(members, _run_group(group, float(dt), substeps, steps, names))
@@ -100,7 +103,7 @@ def _run_group(cases: Sequence[Case], dt: float, substeps: int, n: int,
     scenarios = [c.scenario for c in cases]
     controllers = [c.controller() for c in cases]
     control = BatchController(controllers)
-    plant = PlantArrays.of([s.plant for s in scenarios])
+    plant = batch_plant.Stepper(PlantArrays.of([s.plant for s in scenarios]))
     human = HumanArrays([s.human for s in scenarios], np.arange(n + 1) * dt)
     sensor = SensorArrays(scenarios, n)
     refs, ref_index = _references(scenarios)
@@ -126,9 +129,8 @@ def _run_group(cases: Sequence[Case], dt: float, substeps: int, n: int,
                'saturated': saturated, 'tau_human': tau_human}
         for name in kept:
             rec[name][k] = row[name]
-        theta, theta_dot = batch_plant.step(plant, theta, theta_dot, u, tau_human, dt,
-                                            substeps)
-        tau_actuator = plant.torque_constant * u
+        theta, theta_dot = plant.step(theta, theta_dot, u, tau_human, dt, substeps)
+        tau_actuator = plant.p.torque_constant * u
         tau_human = human.torque(k + 1, (k + 1) * dt, theta_dot, tau_actuator)
     t = np.arange(n) * dt
     for r, (case, controller) in enumerate(zip(cases, controllers)):

@@ -167,8 +167,128 @@ def _split(p: PlantArrays, th, v, v1, sign, tau_ext, h) -> tuple[np.ndarray, np.
 def step(p: PlantArrays, theta: np.ndarray, theta_dot: np.ndarray, current: np.ndarray,
          tau_human: np.ndarray, dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
     """Advance every run by ``dt`` with ``current`` and ``tau_human`` held (Plant.step)."""
+    return Stepper(p).step(theta, theta_dot, current, tau_human, dt, substeps)
+
+
+def _step_masked(p: PlantArrays, theta: np.ndarray, theta_dot: np.ndarray,
+                 current: np.ndarray, tau_human: np.ndarray, dt: float,
+                 substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    """``step`` by the masked operations alone (runs with and without a knee interleaved)."""
     tau_ext = p.torque_constant * current + tau_human
     h = dt / substeps
     for _ in range(substeps):
         theta, theta_dot = substep(p, theta, theta_dot, tau_ext, h)
     return theta, theta_dot
+
+
+
+class Stepper:
+    """
+    ``step`` of a fixed set of runs in few, large array operations with reused buffers.
+
+    RK4 advances the stacked state (theta, theta') of every run at once: ``z[j, i]`` holds
+    stage i of sub-step j as (theta, theta', theta''), so ``z[j, i, :2]`` is the stage's
+    state and ``z[j, i, 1:]`` its derivative. The torque is first taken without the end
+    stops; a period in which any stage leaves the range inside every run's stops is done
+    again by the masked functions above. The passive knee's exponentials are taken over
+    the runs that have one, a block when the runs come sorted by it (``batch`` sorts
+    them). Every sum and product is the scalar plant's, in its order, so the state stays
+    bit-identical to ``Plant.step``.
+    """
+
+    def __init__(self, p: PlantArrays) -> None:
+        runs = len(p.inv_j)
+        self.p, self.runs = p, runs
+        self.z = np.zeros((0, 4, 3, runs))
+        self.out = np.empty((2, runs))
+        self.base = np.zeros(runs)
+        self.weights = np.array([1.0, 2.0, 2.0, 1.0])[:, None, None]
+        """The RK4 weights of k1..k4 (multiplying by 1.0 is exact)."""
+        knee = np.flatnonzero(p.has_knee)
+        self.ks = None
+        if len(knee) and knee[-1] - knee[0] + 1 == len(knee):
+            self.ks = slice(int(knee[0]), int(knee[-1]) + 1)
+        self.blocked = self.ks is not None or not len(knee)
+        self.kvc = np.zeros((2, runs))
+        self.kvc[0] = p.kv
+        if self.ks is not None:
+            a1, nb1, a2, b2, a3, nb3, a0, c_knee = p.knee[:, self.ks]
+            self.exponent = np.array([nb1, b2, nb3])
+            self.amp = np.array([a1, -a2, a3])
+            """a1 e1 - a2 e2 == a1 e1 + (-a2) e2 exactly."""
+            self.a0 = a0.copy()
+            self.kvc[1, self.ks] = c_knee
+        self.all_moving = bool(p.moving.all())
+
+    def _torque(self, th: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+        """Write (net torque except Coulomb, no end stop) / J at (th, v) into ``out``."""
+        p = self.p
+        w = self.kvc * v
+        tau = np.cos(th)
+        tau *= p.mgl
+        tau += self.base
+        tau -= w[0]
+        ks = self.ks
+        if ks is not None:
+            e = self.exponent * th[ks]
+            np.exp(e, out=e)
+            e *= self.amp
+            knee = np.add.reduce(e, axis=0)
+            knee += self.a0
+            knee -= w[1, ks]
+            tau[ks] += knee
+        np.multiply(tau, p.inv_j, out=out)
+
+    def _rk4(self, zj: np.ndarray, h: float, dest: np.ndarray) -> None:
+        """RK4 of the state in ``zj[0, :2]`` with ``self.base``, into ``dest``."""
+        start = zj[0, :2]
+        self._torque(zj[0, 0], zj[0, 1], zj[0, 2])
+        for i, step_h in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
+            stage = zj[i, :2]
+            np.multiply(zj[i - 1, 1:], step_h, out=stage)
+            stage += start
+            self._torque(zj[i, 0], zj[i, 1], zj[i, 2])
+        np.add.reduce(zj[:, 1:] * self.weights, axis=0, out=dest)
+        dest *= h
+        dest /= 6.0
+        dest += start
+
+    def _substep(self, zj: np.ndarray, tau_ext: np.ndarray, h: float,
+                 dest: np.ndarray) -> None:
+        """``substep`` of the state in ``zj[0, :2]`` into ``dest``."""
+        p = self.p
+        th, v = zj[0, 0], zj[0, 1]
+        if np.count_nonzero(v) < self.runs or not self.all_moving:
+            dest[0], dest[1] = substep(p, th.copy(), v.copy(), tau_ext, h)
+            zj[1:, 0] = th
+            return
+        sign = np.copysign(1.0, v)
+        np.multiply(p.ks, sign, out=self.base)
+        np.subtract(tau_ext, self.base, out=self.base)
+        self._rk4(zj, h, dest)
+        prod = dest[1] * sign
+        low = prod.min()
+        if low < 0.0 or low != low:
+            ci = np.flatnonzero(prod < 0.0)
+            dest[0, ci], dest[1, ci] = _split(p.take(ci), th[ci], v[ci], dest[1, ci], sign[ci],
+                                              tau_ext[ci], h)
+
+    def step(self, theta: np.ndarray, theta_dot: np.ndarray, current: np.ndarray,
+             tau_human: np.ndarray, dt: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+        """``step`` of every run."""
+        if not self.blocked:
+            return _step_masked(self.p, theta, theta_dot, current, tau_human, dt, substeps)
+        if len(self.z) != substeps:
+            self.z = np.zeros((substeps, 4, 3, self.runs))
+        z = self.z
+        tau_ext = self.p.torque_constant * current + tau_human
+        h = dt / substeps
+        z[0, 0, 0] = theta
+        z[0, 0, 1] = theta_dot
+        for j in range(substeps):
+            self._substep(z[j], tau_ext, h, z[j + 1, 0, :2] if j + 1 < substeps else self.out)
+        ths = z[:, :, 0]
+        low, high = self.p.stop_free
+        if not (ths.min() >= low and ths.max() <= high):
+            return _step_masked(self.p, theta, theta_dot, current, tau_human, dt, substeps)
+        return self.out[0].copy(), self.out[1].copy()

@@ -209,3 +209,25 @@ def test_batch_controller_equals_controller():
         for r, controller in enumerate(scalar):
             out = controller.step(float(position[r]), float(velocity[r]), *ref, 1e-3)
             assert (out.u, out.u_raw, out.saturated) == (u[r], u_raw[r], saturated[r])
+
+
+@pytest.mark.parametrize('laws', [('ntsm',), ('pid', 'pi', 'pd', 'p')])
+def test_batches_of_one_law_family_equal_simulate_to_the_bit(laws):
+    # a sweep batches the NTSM runs apart from the PID family's: the law's fast paths
+    cases = [c for c in _varied_cases(40, seed=5, duration=0.8) if c.law in laws]
+    for case, result in zip(cases, simulate_batch(cases, SERIES)):
+        alone = simulate(case.scenario, case.law, case.gains, case.duration, case.settings)
+        for name in SERIES:
+            assert np.array_equal(alone.series[name], result.series[name]), (case.law, name)
+
+
+def test_runs_with_and_without_a_knee_interleaved_equal_plant_step():
+    # the runs of a batch come sorted by knee; interleaved ones take the masked operations
+    params = [load_scenario(name).plant for name in ('subject1', 'dummy')] * 20
+    arrays = PlantArrays.of(params)
+    th, v = np.linspace(0.2, 1.8, len(params)), np.linspace(-2.0, 2.0, len(params)) + 1e-3
+    i, tau = np.full(len(params), 1.5), np.full(len(params), -0.5)
+    got_th, got_v = batch_plant.step(arrays, th, v, i, tau, 1e-3, 4)
+    for r, p in enumerate(params):
+        assert Plant(p, 4).step(float(th[r]), float(v[r]), 1.5, -0.5, 1e-3) == \
+            (got_th[r], got_v[r])

@@ -58,6 +58,13 @@ class BatchController:
         self.kd = _column(0.0 if n else law._kd for n, law in zip(self.ntsm, pid))
         self.y = None
         self.integral = np.zeros(self.runs)
+        self.all_ntsm = bool(self.ntsm.all())
+        self.any_ntsm = bool(self.ntsm.any())
+        self.all_estimate = bool(self.estimate.all())
+        self.one_estimator = len(self.estimators) == 1
+        for name in NTSM_GAINS:
+            setattr(self, '_' + name, self.g[name])
+        self.neg_limit = -self.limit
 
     def step(self, position: np.ndarray, velocity: np.ndarray, theta_d, theta_d_dot,
              theta_d_ddot, dt: float) -> tuple[np.ndarray, ...]:
@@ -71,44 +78,77 @@ class BatchController:
         else:
             self.y = self.y + self.a * (position - self.y)
         theta = self.y
-        estimate = np.empty(self.runs)
-        for idx, estimator, raw in self.estimators:
-            estimate[idx] = estimator.update((position if raw else theta)[idx],
-                                             self.applied[idx], dt)
-        velocity = np.where(self.estimate | np.isnan(velocity), estimate, velocity)
+        if self.one_estimator:
+            _, estimator, raw = self.estimators[0]
+            estimate = estimator.update(position if raw else theta, self.applied, dt)
+        else:
+            estimate = np.empty(self.runs)
+            for idx, estimator, raw in self.estimators:
+                estimate[idx] = estimator.update((position if raw else theta)[idx],
+                                                 self.applied[idx], dt)
+        if self.all_estimate:
+            velocity = estimate
+        else:
+            velocity = np.where(self.estimate | np.isnan(velocity), estimate, velocity)
         e = theta_d - theta
         e_dot = theta_d_dot - velocity
+        if self.all_ntsm:
+            u_raw = self._ntsm(theta, velocity, e, e_dot, theta_d_ddot)
+            u, saturated = self._limit(u_raw)
+            self.applied = u
+            return u, u_raw, saturated, e_dot
         u_raw = np.zeros(self.runs)
-        if self.ntsm.any():
+        if self.any_ntsm:
             u_raw = np.where(self.ntsm, self._ntsm(theta, velocity, e, e_dot, theta_d_ddot),
                              u_raw)
         pid = ~self.ntsm
-        if pid.any():
-            candidate = np.where(self.ki != 0.0, self.integral + e * dt, 0.0)
-            u_pid = self.kp * e + self.ki * candidate + self.kd * e_dot
-            u_raw = np.where(pid, u_pid, u_raw)
+        candidate = np.where(self.ki != 0.0, self.integral + e * dt, 0.0)
+        u_pid = self.kp * e + self.ki * candidate + self.kd * e_dot
+        u_raw = np.where(pid, u_pid, u_raw) if self.any_ntsm else u_pid
         u, saturated = self._limit(u_raw)
-        if pid.any():
-            keep = pid & (~saturated | ((u_raw > 0.0) != (e > 0.0)))
-            self.integral = np.where(keep, candidate, self.integral)
+        keep = pid & (~saturated | ((u_raw > 0.0) != (e > 0.0)))
+        self.integral = np.where(keep, candidate, self.integral)
         self.applied = u
         return u, u_raw, saturated, e_dot
 
     def _ntsm(self, theta, theta_dot, e, e_dot, theta_d_ddot) -> np.ndarray:
-        """Eq. (25) with sgn replaced by eq. (46), as ``NtsmLaw.update``."""
-        g = self.g
+        """Eq. (25) with sgn replaced by eq. (46), as ``NtsmLaw.update``, in that order."""
         abs_e_dot = np.abs(e_dot)
-        s = e + g['alpha_s'] * np.copysign(abs_e_dot ** g['gamma_s'], e_dot)
-        p = g['a0'] + g['a1'] * np.abs(np.cos(theta)) + g['a2'] * np.abs(theta_dot)
-        switching = (g['beta_r'] * np.abs(s) ** g['gamma_r'] + p + np.abs(theta_d_ddot)
-                     + self.inv_as_gs * abs_e_dot ** self.two_minus_gs + g['kappa'])
-        delta = g['delta']
-        sat = np.where(s > delta, 1.0, np.where(s < -delta, -1.0, s / delta))
-        return g['lambda'] * (g['alpha_r'] * s + sat * switching)
+        s = abs_e_dot ** self._gamma_s
+        np.copysign(s, e_dot, out=s)
+        s *= self._alpha_s
+        s += e
+        p = np.cos(theta)
+        np.abs(p, out=p)
+        p *= self._a1
+        p += self._a0
+        speed = np.abs(theta_dot)
+        speed *= self._a2
+        p += speed
+        switching = np.abs(s)
+        switching **= self._gamma_r
+        switching *= self._beta_r
+        switching += p
+        switching += np.abs(theta_d_ddot)
+        term = abs_e_dot ** self.two_minus_gs
+        term *= self.inv_as_gs
+        switching += term
+        switching += self._kappa
+        # sat(s, delta) of eq. (46): s / delta clipped to [-1, 1] (|s| > delta gives +-1)
+        sat = s / self._delta
+        np.maximum(sat, -1.0, out=sat)
+        np.minimum(sat, 1.0, out=sat)
+        sat *= switching
+        u = self._alpha_r * s
+        u += sat
+        u *= self._lambda
+        return u
 
     def _limit(self, u_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``CurrentLimit.apply``: clip, and a non-finite command gives 0 A."""
-        finite = np.isfinite(u_raw)
-        high, low = u_raw > self.limit, u_raw < -self.limit
-        u = np.where(high, self.limit, np.where(low, -self.limit, u_raw))
-        return np.where(finite, u, 0.0), high | low | ~finite
+        u = np.maximum(u_raw, self.neg_limit)
+        np.minimum(u, self.limit, out=u)
+        saturated = u != u_raw
+        if saturated.any():
+            u[~np.isfinite(u_raw)] = 0.0
+        return u, saturated
