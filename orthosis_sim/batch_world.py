@@ -55,12 +55,15 @@ def gauss_sequence(seed: int, count: int, sigma: float) -> np.ndarray:
 def human_noise(human: HumanTorque, times: np.ndarray) -> np.ndarray:
     """Return ``human.noise(t)`` for every t of ``times``, a noise block at a time."""
     index = np.floor(times / human.noise_period + 1e-9).astype(np.int64)
-    block, offset = np.divmod(index, NOISE_BLOCK)
     out = np.zeros(len(times))
-    for b in np.unique(block[times >= 0.0]):
-        samples = np.random.default_rng([human.noise_seed, int(b)]).standard_normal(NOISE_BLOCK)
-        where = (block == b) & (times >= 0.0)
-        out[where] = human.noise_std * samples[offset[where]]
+    used = times >= 0.0
+    if not used.any():
+        return out
+    index = index[used]
+    blocks = range(int(index.min()) // NOISE_BLOCK, int(index.max()) // NOISE_BLOCK + 1)
+    samples = np.concatenate([np.random.default_rng([human.noise_seed, b])
+                              .standard_normal(NOISE_BLOCK) for b in blocks])
+    out[used] = human.noise_std * samples[index - blocks.start * NOISE_BLOCK]
     return out
 
 
@@ -101,6 +104,8 @@ class HumanArrays:
         self.omega = np.array([2.0 * math.pi * h.frequency for h in humans])
         self.phase = np.array([h.phase for h in humans])
         self.any_wave = bool((self.amplitude != 0.0).any())
+        self.open = [(float(self.start[w].min()), float(self.end[w].max())) for w in range(width)]
+        """Per window, the times between which some run's window is open."""
         noisy = [r for r, h in enumerate(humans) if h.noise_std != 0.0]
         self.noise = None
         if noisy:
@@ -114,7 +119,9 @@ class HumanArrays:
         runs = len(theta_dot)
         tau_k = np.zeros(runs)
         tau_d = np.zeros(runs)
-        for w in range(self.width):
+        for w, (first, last) in enumerate(self.open):
+            if not first < t < last:
+                continue
             active = (self.start[w] < t) & (t < self.end[w])
             idx = np.flatnonzero(active)
             if not len(idx):
@@ -163,6 +170,10 @@ class SensorArrays:
         self.resolutions = {k: np.array(v) for k, v in self.resolutions.items()}
         self.windows = {k: np.array(v) for k, v in self.windows.items()}
         self.history: dict[int, list[np.ndarray]] = {k: [] for k in self.windows}
+        self.all_velocity = bool(self.has_velocity.all())
+        self.one_resolution = None
+        if len(self.resolutions) == 1 and not self.ideal.any():
+            self.one_resolution = next(iter(self.resolutions))
         self.noise = None
         if any(c.noise_std and not c.ideal for c in configs):
             self.noise = np.zeros((steps + 1, runs))
@@ -174,10 +185,16 @@ class SensorArrays:
              theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (position, velocity) of read ``k``; NaN velocity where the drive has none."""
         jittered = theta if self.noise is None else theta + self.noise[k]
-        position = theta.copy()
-        for resolution, idx in self.resolutions.items():
-            position[idx] = quantize(jittered[idx], resolution)
-        velocity = np.where(self.has_velocity, theta_dot, np.nan)
+        if self.one_resolution is not None:
+            position = quantize(jittered, self.one_resolution)
+            if position is theta:
+                position = theta.copy()
+        else:
+            position = theta.copy()
+            for resolution, idx in self.resolutions.items():
+                position[idx] = quantize(jittered[idx], resolution)
+        velocity = theta_dot.copy() if self.all_velocity else \
+            np.where(self.has_velocity, theta_dot, np.nan)
         for window, idx in self.windows.items():
             history = self.history[window]
             history.append(position[idx])

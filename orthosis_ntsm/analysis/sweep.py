@@ -35,8 +35,12 @@ BOUND_METRICS = tuple(f.name for f in fields(Bounds))
 WINDOW_METRICS = ('max_error', 'rms_error')
 CONNECT_TIMEOUT = '10s'
 """How long to wait for a Dask scheduler before giving up."""
-MAX_BATCH = 256
-"""Runs per batch at most: enough to amortise numpy's per-call cost, in bounded memory."""
+MAX_BATCH = 1000
+"""Runs per batch at most: numpy's per-call cost is paid once per batch (doc/sweeps.md)."""
+BATCH_BYTES = 1 << 30
+"""Memory a batch's recorded series may take: long runs make smaller batches."""
+BYTES_PER_STEP = 8 * 8
+"""Float64 values a run keeps per control period: 5 recorded series, 2 noise tables, 1 spare."""
 
 
 def flat_metrics(scores: dict) -> dict[str, object]:
@@ -67,9 +71,12 @@ def batches(pending: Sequence[int], cases: Sequence[Case], workers: int) -> list
     for i in pending:
         case = cases[i]
         groups.setdefault((case.law == 'ntsm', case.steps), []).append(i)
-    size = max(1, min(MAX_BATCH, math.ceil(len(pending) / max(1, workers))))
-    return [members[k:k + size] for members in groups.values()
-            for k in range(0, len(members), size)]
+    share = math.ceil(len(pending) / max(1, workers))
+    out = []
+    for (_, steps), members in groups.items():
+        size = max(1, min(MAX_BATCH, share, BATCH_BYTES // (BYTES_PER_STEP * max(1, steps))))
+        out += [members[k:k + size] for k in range(0, len(members), size)]
+    return out
 
 
 @contextlib.contextmanager
