@@ -113,25 +113,25 @@ def _run_group(cases: Sequence[Case], dt: float, substeps: int, n: int,
     tau_human = human.torque(0, 0.0, theta_dot, tau_actuator)
     kept = [name for name in _PER_RUN if name in names or name in _NEEDED]
     rec = {name: np.empty((n, len(cases))) for name in kept}
-    ref_rec = np.empty((n, len(refs), 3))
+    writes = [(rec[name], _PER_RUN.index(name)) for name in kept]
+    ref_rec = np.array([[ref.sample(k * dt) for ref in refs] for k in range(n)]).reshape(
+        n, len(refs), 3)
+    if len(refs) == 1:
+        ref_rows = ref_rec[:, 0].tolist()
+    else:
+        ref_rows = [ref_rec[k][ref_index].T for k in range(n)]
+    torque_constant = plant.p.torque_constant
     for k in range(n):
-        t = k * dt
         position, velocity = sensor.read(k, theta, theta_dot)
-        ref_rec[k] = [ref.sample(t) for ref in refs]
-        if len(refs) == 1:
-            theta_d, theta_d_dot, theta_d_ddot = ref_rec[k, 0]
-        else:
-            theta_d, theta_d_dot, theta_d_ddot = ref_rec[k][ref_index].T
+        theta_d, theta_d_dot, theta_d_ddot = ref_rows[k]
         u, u_raw, saturated, e_dot = control.step(position, velocity, theta_d, theta_d_dot,
                                                   theta_d_ddot, dt)
-        row = {'theta': theta, 'theta_dot': theta_dot, 'position': position,
-               'velocity': theta_d_dot - e_dot, 'u': u, 'u_raw': u_raw,
-               'saturated': saturated, 'tau_human': tau_human}
-        for name in kept:
-            rec[name][k] = row[name]
+        row = (theta, theta_dot, position, theta_d_dot - e_dot, u, u_raw, saturated,
+               tau_human)
+        for dest, i in writes:
+            dest[k] = row[i]
         theta, theta_dot = plant.step(theta, theta_dot, u, tau_human, dt, substeps)
-        tau_actuator = plant.p.torque_constant * u
-        tau_human = human.torque(k + 1, (k + 1) * dt, theta_dot, tau_actuator)
+        tau_human = human.torque(k + 1, (k + 1) * dt, theta_dot, torque_constant * u)
     t = np.arange(n) * dt
     for r, (case, controller) in enumerate(zip(cases, controllers)):
         cols = {name: rec[name][:, r] for name in kept}
