@@ -201,7 +201,9 @@ class Stepper:
         self.p, self.runs = p, runs
         self.z = np.zeros((0, 4, 3, runs))
         self.out = np.empty((2, runs))
-        self.base = np.zeros(runs)
+        self.terms = np.zeros((4, runs))
+        """base, m g l cos(theta), -kv theta', the knee's moment (0 without a knee)."""
+        self.base = self.terms[0]
         self.weights = np.array([1.0, 2.0, 2.0, 1.0])[:, None, None]
         """The RK4 weights of k1..k4 (multiplying by 1.0 is exact)."""
         knee = np.flatnonzero(p.has_knee)
@@ -209,35 +211,35 @@ class Stepper:
         if len(knee) and knee[-1] - knee[0] + 1 == len(knee):
             self.ks = slice(int(knee[0]), int(knee[-1]) + 1)
         self.blocked = self.ks is not None or not len(knee)
-        self.kvc = np.zeros((2, runs))
-        self.kvc[0] = p.kv
+        self.neg_kv = -p.kv
         if self.ks is not None:
             a1, nb1, a2, b2, a3, nb3, a0, c_knee = p.knee[:, self.ks]
             self.exponent = np.array([nb1, b2, nb3])
             self.amp = np.array([a1, -a2, a3])
-            """a1 e1 - a2 e2 == a1 e1 + (-a2) e2 exactly."""
-            self.a0 = a0.copy()
-            self.kvc[1, self.ks] = c_knee
+            self.knee_terms = np.zeros((5, len(knee)))
+            """a1 e1, -a2 e2, a3 e3, a0, -c theta': x - y == x + (-y) exactly."""
+            self.knee_terms[3] = a0
+            self.neg_c = -c_knee
         self.all_moving = bool(p.moving.all())
 
     def _torque(self, th: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
         """Write (net torque except Coulomb, no end stop) / J at (th, v) into ``out``."""
-        p = self.p
-        w = self.kvc * v
-        tau = np.cos(th)
-        tau *= p.mgl
-        tau += self.base
-        tau -= w[0]
+        p, terms = self.p, self.terms
+        gravity = terms[1]
+        np.cos(th, out=gravity)
+        gravity *= p.mgl
+        np.multiply(self.neg_kv, v, out=terms[2])
         ks = self.ks
         if ks is not None:
-            e = self.exponent * th[ks]
+            knee = self.knee_terms
+            e = knee[:3]
+            np.multiply(self.exponent, th[ks], out=e)
             np.exp(e, out=e)
             e *= self.amp
-            knee = np.add.reduce(e, axis=0)
-            knee += self.a0
-            knee -= w[1, ks]
-            tau[ks] += knee
-        np.multiply(tau, p.inv_j, out=out)
+            np.multiply(self.neg_c, v[ks], out=knee[4])
+            np.add.reduce(knee, axis=0, out=terms[3, ks])
+        # ((base + m g l cos) - kv theta') + knee, as the scalar plant sums them
+        np.multiply(np.add.reduce(terms, axis=0), p.inv_j, out=out)
 
     def _rk4(self, zj: np.ndarray, h: float, dest: np.ndarray) -> None:
         """RK4 of the state in ``zj[0, :2]`` with ``self.base``, into ``dest``."""
@@ -263,8 +265,9 @@ class Stepper:
             zj[1:, 0] = th
             return
         sign = np.copysign(1.0, v)
-        np.multiply(p.ks, sign, out=self.base)
-        np.subtract(tau_ext, self.base, out=self.base)
+        base = self.base
+        np.multiply(p.ks, sign, out=base)
+        np.subtract(tau_ext, base, out=base)
         self._rk4(zj, h, dest)
         prod = dest[1] * sign
         low = prod.min()
