@@ -67,9 +67,18 @@ def human_noise(human: HumanTorque, times: np.ndarray) -> np.ndarray:
     return out
 
 
+TANH_ONE = 22.0
+"""|x| from which math.tanh(x) is +-1.0 exactly (fdlibm's tanh returns 1 - tiny there)."""
+
+
 def exact_tanh(x: np.ndarray) -> np.ndarray:
     """Return math.tanh of each entry (numpy's SIMD tanh may differ by an ulp)."""
-    return np.fromiter(map(math.tanh, x.tolist()), dtype=float, count=len(x))
+    out = np.copysign(1.0, x)
+    inner = np.flatnonzero(~(np.abs(x) >= TANH_ONE))
+    if len(inner):
+        out[inner] = np.fromiter(map(math.tanh, x[inner].tolist()), dtype=float,
+                                 count=len(inner))
+    return out
 
 
 class HumanArrays:
@@ -106,6 +115,20 @@ class HumanArrays:
         self.any_wave = bool((self.amplitude != 0.0).any())
         self.open = [(float(self.start[w].min()), float(self.end[w].max())) for w in range(width)]
         """Per window, the times between which some run's window is open."""
+        self.plateau = []
+        """Per window, (after, before, from, to): every run's envelope is 1 when
+        after < t < before and from <= t <= to (``raised_cosine_envelope``'s tests)."""
+        for w in range(width):
+            ramped = self.ramp[w] > 0.0
+            self.plateau.append((float(self.start[w].max()), float(self.end[w].min()),
+                                 float(np.max(self.start[w] + self.ramp[w], where=ramped,
+                                              initial=-math.inf)),
+                                 float(np.min(self.end[w] - self.ramp[w], where=ramped,
+                                              initial=math.inf))))
+        self.all_k = self.on_k.all(axis=1)
+        self.no_k = ~self.on_k.any(axis=1)
+        self.all_actuator = bool(self.on_actuator.all())
+        self.no_actuator = not self.on_actuator.any()
         noisy = [r for r, h in enumerate(humans) if h.noise_std != 0.0]
         self.noise = None
         if noisy:
@@ -113,14 +136,38 @@ class HumanArrays:
             for r in noisy:
                 self.noise[:, r] = human_noise(humans[r], times)
 
+    def _direction(self, theta_dot: np.ndarray, tau_a: np.ndarray) -> np.ndarray:
+        """Return every run's tanh(tau_a / tau0) or tanh(theta_dot / v0)."""
+        if self.all_actuator:
+            return exact_tanh(tau_a / self.torque_scale)
+        if self.no_actuator:
+            return exact_tanh(theta_dot / self.velocity_scale)
+        return exact_tanh(np.where(self.on_actuator, tau_a / self.torque_scale,
+                                   theta_dot / self.velocity_scale))
+
     def torque(self, k: int, t: float, theta_dot: np.ndarray,
                tau_a: np.ndarray) -> np.ndarray:
         """Return tau_k + tau_d [N m] at period ``k`` (time ``t``), ``tau_a`` held before."""
         runs = len(theta_dot)
         tau_k = np.zeros(runs)
         tau_d = np.zeros(runs)
+        direction = None
         for w, (first, last) in enumerate(self.open):
             if not first < t < last:
+                continue
+            after, before, since, until = self.plateau[w]
+            if after < t < before and since <= t <= until:
+                # every run inside its window's plateau: envelope 1.0, value = scale x dir
+                if direction is None:
+                    direction = self._direction(theta_dot, tau_a)
+                value = self.scale[w] * direction
+                if self.all_k[w]:
+                    tau_k = tau_k + value
+                elif self.no_k[w]:
+                    tau_d = tau_d + value
+                else:
+                    tau_k = np.where(self.on_k[w], tau_k + value, tau_k)
+                    tau_d = np.where(self.on_k[w], tau_d, tau_d + value)
                 continue
             active = (self.start[w] < t) & (t < self.end[w])
             idx = np.flatnonzero(active)

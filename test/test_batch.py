@@ -14,8 +14,8 @@ from orthosis_ntsm.core.controllers import Controller
 from orthosis_sim import batch_plant
 from orthosis_sim.batch import Case, simulate_batch
 from orthosis_sim.batch_plant import PlantArrays
-from orthosis_sim.batch_world import (gauss_sequence, HumanArrays, raised_cosine_envelopes,
-                                      SensorArrays)
+from orthosis_sim.batch_world import (exact_tanh, gauss_sequence, HumanArrays,
+                                      raised_cosine_envelopes, SensorArrays, TANH_ONE)
 from orthosis_sim.closed_loop import SERIES, simulate
 from orthosis_sim.human import EffortWindow, HumanTorque, raised_cosine_envelope
 from orthosis_sim.plant import Plant
@@ -231,3 +231,34 @@ def test_runs_with_and_without_a_knee_interleaved_equal_plant_step():
     for r, p in enumerate(params):
         assert Plant(p, 4).step(float(th[r]), float(v[r]), 1.5, -0.5, 1e-3) == \
             (got_th[r], got_v[r])
+
+
+def test_exact_tanh_is_math_tanh_on_both_sides_of_its_cut():
+    # beyond TANH_ONE the batch takes +-1.0 without calling math.tanh: the libm must agree
+    cut = np.nextafter(TANH_ONE, 0.0)
+    x = np.array([0.0, -0.0, 1e-300, 0.3, -2.5, 19.0, 19.1, 21.9, cut, TANH_ONE, 22.5, 1e300,
+                  -cut, -TANH_ONE, -40.0, math.inf, -math.inf, math.nan])
+    x = np.concatenate([x, np.linspace(-30.0, 30.0, 6001)])
+    got = exact_tanh(x)
+    want = [math.tanh(v) for v in x.tolist()]
+    assert all(g == w or (math.isnan(g) and math.isnan(w)) for g, w in zip(got, want))
+    assert np.array_equal(np.signbit(got), np.signbit(want))
+
+
+@pytest.mark.parametrize('relative_to', [('actuator',), ('motion',), ('actuator', 'motion')])
+def test_human_arrays_equal_human_torque_with_every_run_in_its_windows(relative_to):
+    # the same windows for every run (a sweep's draws): the plateau is taken without envelopes
+    windows = (EffortWindow('assistive', 0.1, 0.6, 3.0, 0.1, 'tau_k'),
+               EffortWindow('resistive', 0.3, 0.8, 2.0, 0.0, 'tau_d'))
+    humans = [HumanTorque(windows=(windows[0], replace(windows[1], channel=channel)),
+                          relative_to=relative_to[k % len(relative_to)], constant=0.1 * k)
+              for k, channel in enumerate(['tau_d', 'tau_k', 'tau_d', 'tau_d'])]
+    arrays = HumanArrays(humans, np.arange(1001) * 1e-3)
+    rng = random.Random(8)
+    for k in range(0, 1001, 3):
+        v = np.array([rng.uniform(-0.2, 0.2) for _ in humans])
+        tau_a = np.array([rng.uniform(-30.0, 30.0) for _ in humans])
+        got = arrays.torque(k, k * 1e-3, v, tau_a)
+        for r, human in enumerate(humans):
+            tau_k, tau_d = human.torque(k * 1e-3, 0.0, float(v[r]), float(tau_a[r]))
+            assert got[r] == tau_k + tau_d, (k, r)
