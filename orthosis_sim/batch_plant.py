@@ -201,45 +201,51 @@ class Stepper:
         self.p, self.runs = p, runs
         self.z = np.zeros((0, 4, 3, runs))
         self.out = np.empty((2, runs))
-        self.terms = np.zeros((4, runs))
-        """base, m g l cos(theta), -kv theta', the knee's moment (0 without a knee)."""
-        self.base = self.terms[0]
         self.weights = np.array([1.0, 2.0, 2.0, 1.0])[:, None, None]
         """The RK4 weights of k1..k4 (multiplying by 1.0 is exact)."""
+        self.tau = np.empty(runs)
+        self.w = np.empty(runs)
+        self.back = np.empty(runs, dtype=bool)
+        self.base = np.zeros(runs)
         knee = np.flatnonzero(p.has_knee)
         self.ks = None
         if len(knee) and knee[-1] - knee[0] + 1 == len(knee):
             self.ks = slice(int(knee[0]), int(knee[-1]) + 1)
         self.blocked = self.ks is not None or not len(knee)
-        self.neg_kv = -p.kv
         if self.ks is not None:
             a1, nb1, a2, b2, a3, nb3, a0, c_knee = p.knee[:, self.ks]
             self.exponent = np.array([nb1, b2, nb3])
             self.amp = np.array([a1, -a2, a3])
-            self.knee_terms = np.zeros((5, len(knee)))
-            """a1 e1, -a2 e2, a3 e3, a0, -c theta': x - y == x + (-y) exactly."""
-            self.knee_terms[3] = a0
-            self.neg_c = -c_knee
+            """a1 e1 - a2 e2 == a1 e1 + (-a2) e2 exactly."""
+            self.a0, self.c_knee = a0.copy(), c_knee.copy()
+            self.e = np.empty((3, len(knee)))
+            self.knee = np.empty(len(knee))
+            self.wk = np.empty(len(knee))
         self.all_moving = bool(p.moving.all())
 
     def _torque(self, th: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
         """Write (net torque except Coulomb, no end stop) / J at (th, v) into ``out``."""
-        p, terms = self.p, self.terms
-        gravity = terms[1]
-        np.cos(th, out=gravity)
-        gravity *= p.mgl
-        np.multiply(self.neg_kv, v, out=terms[2])
+        # binary ufuncs with a positional output: the cheapest numpy call on small arrays
+        p, tau, w = self.p, self.tau, self.w
+        np.cos(th, tau)
+        np.multiply(tau, p.mgl, tau)
+        np.add(tau, self.base, tau)
+        np.multiply(p.kv, v, w)
+        np.subtract(tau, w, tau)
         ks = self.ks
         if ks is not None:
-            knee = self.knee_terms
-            e = knee[:3]
-            np.multiply(self.exponent, th[ks], out=e)
-            np.exp(e, out=e)
-            e *= self.amp
-            np.multiply(self.neg_c, v[ks], out=knee[4])
-            np.add.reduce(knee, axis=0, out=terms[3, ks])
-        # ((base + m g l cos) - kv theta') + knee, as the scalar plant sums them
-        np.multiply(np.add.reduce(terms, axis=0), p.inv_j, out=out)
+            e, knee, wk = self.e, self.knee, self.wk
+            np.multiply(self.exponent, th[ks], e)
+            np.exp(e, e)
+            np.multiply(e, self.amp, e)
+            np.add(e[0], e[1], knee)
+            np.add(knee, e[2], knee)
+            np.add(knee, self.a0, knee)
+            np.multiply(self.c_knee, v[ks], wk)
+            np.subtract(knee, wk, knee)
+            part = tau[ks]
+            np.add(part, knee, part)
+        np.multiply(tau, p.inv_j, out)
 
     def _rk4(self, zj: np.ndarray, h: float, dest: np.ndarray) -> None:
         """RK4 of the state in ``zj[0, :2]`` with ``self.base``, into ``dest``."""
@@ -247,13 +253,13 @@ class Stepper:
         self._torque(zj[0, 0], zj[0, 1], zj[0, 2])
         for i, step_h in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
             stage = zj[i, :2]
-            np.multiply(zj[i - 1, 1:], step_h, out=stage)
-            stage += start
+            np.multiply(zj[i - 1, 1:], step_h, stage)
+            np.add(stage, start, stage)
             self._torque(zj[i, 0], zj[i, 1], zj[i, 2])
-        np.add.reduce(zj[:, 1:] * self.weights, axis=0, out=dest)
-        dest *= h
-        dest /= 6.0
-        dest += start
+        np.add.reduce(zj[:, 1:] * self.weights, 0, None, dest)
+        np.multiply(dest, h, dest)
+        np.divide(dest, 6.0, dest)
+        np.add(dest, start, dest)
 
     def _substep(self, zj: np.ndarray, tau_ext: np.ndarray, h: float,
                  dest: np.ndarray) -> None:
@@ -266,13 +272,13 @@ class Stepper:
             return
         sign = np.copysign(1.0, v)
         base = self.base
-        np.multiply(p.ks, sign, out=base)
-        np.subtract(tau_ext, base, out=base)
+        np.multiply(p.ks, sign, base)
+        np.subtract(tau_ext, base, base)
         self._rk4(zj, h, dest)
-        prod = dest[1] * sign
-        low = prod.min()
-        if low < 0.0 or low != low:
-            ci = np.flatnonzero(prod < 0.0)
+        back = self.back
+        np.less(np.multiply(dest[1], sign, self.w), 0.0, back)
+        if np.count_nonzero(back):
+            ci = np.flatnonzero(back)
             dest[0, ci], dest[1, ci] = _split(p.take(ci), th[ci], v[ci], dest[1, ci], sign[ci],
                                               tau_ext[ci], h)
 
