@@ -115,11 +115,11 @@ class BatchController:
         """Eq. (25) with sgn replaced by eq. (46), as ``NtsmLaw.update``, in that order."""
         abs_e_dot = np.abs(e_dot)
         s = abs_e_dot ** self._gamma_s
-        np.copysign(s, e_dot, out=s)
+        np.copysign(s, e_dot, s)
         s *= self._alpha_s
         s += e
         p = np.cos(theta)
-        np.abs(p, out=p)
+        np.abs(p, p)
         p *= self._a1
         p += self._a0
         speed = np.abs(theta_dot)
