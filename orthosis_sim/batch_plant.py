@@ -6,7 +6,8 @@ Eq. (3) for many knees at once: ``orthosis_sim.plant.Plant`` over numpy arrays.
 Every operation is the scalar plant's, in the same order, so each run's state is
 bit-identical to ``Plant.step`` of its own parameters (test_batch holds them equal).
 The Karnopp stick-slip branches become masks; the rare zero crossings are worked on the
-subset of runs that cross.
+subset of runs that cross. ``Stepper`` is the common case in few numpy calls (what a
+batch uses); the masked functions are its fallback near the end stops.
 """
 
 from __future__ import annotations
