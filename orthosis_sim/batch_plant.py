@@ -182,7 +182,6 @@ def _step_masked(p: PlantArrays, theta: np.ndarray, theta_dot: np.ndarray,
     return theta, theta_dot
 
 
-
 class Stepper:
     """
     ``step`` of a fixed set of runs in few, large array operations with reused buffers.
