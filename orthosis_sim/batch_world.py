@@ -55,18 +55,30 @@ def gauss_sequence(seed: int, count: int, sigma: float) -> np.ndarray:
 def human_noise(human: HumanTorque, times: np.ndarray) -> np.ndarray:
     """Return ``human.noise(t)`` for every t of ``times``, a noise block at a time."""
     index = np.floor(times / human.noise_period + 1e-9).astype(np.int64)
-    block, offset = np.divmod(index, NOISE_BLOCK)
     out = np.zeros(len(times))
-    for b in np.unique(block[times >= 0.0]):
-        samples = np.random.default_rng([human.noise_seed, int(b)]).standard_normal(NOISE_BLOCK)
-        where = (block == b) & (times >= 0.0)
-        out[where] = human.noise_std * samples[offset[where]]
+    used = times >= 0.0
+    if not used.any():
+        return out
+    index = index[used]
+    blocks = range(int(index.min()) // NOISE_BLOCK, int(index.max()) // NOISE_BLOCK + 1)
+    samples = np.concatenate([np.random.default_rng([human.noise_seed, b])
+                              .standard_normal(NOISE_BLOCK) for b in blocks])
+    out[used] = human.noise_std * samples[index - blocks.start * NOISE_BLOCK]
     return out
+
+
+TANH_ONE = 22.0
+"""|x| from which math.tanh(x) is +-1.0 exactly (fdlibm's tanh returns 1 - tiny there)."""
 
 
 def exact_tanh(x: np.ndarray) -> np.ndarray:
     """Return math.tanh of each entry (numpy's SIMD tanh may differ by an ulp)."""
-    return np.fromiter(map(math.tanh, x.tolist()), dtype=float, count=len(x))
+    out = np.copysign(1.0, x)
+    inner = np.flatnonzero(~(np.abs(x) >= TANH_ONE))
+    if len(inner):
+        out[inner] = np.fromiter(map(math.tanh, x[inner].tolist()), dtype=float,
+                                 count=len(inner))
+    return out
 
 
 class HumanArrays:
@@ -101,6 +113,22 @@ class HumanArrays:
         self.omega = np.array([2.0 * math.pi * h.frequency for h in humans])
         self.phase = np.array([h.phase for h in humans])
         self.any_wave = bool((self.amplitude != 0.0).any())
+        self.open = [(float(self.start[w].min()), float(self.end[w].max())) for w in range(width)]
+        """Per window, the times between which some run's window is open."""
+        self.plateau = []
+        """Per window, (after, before, from, to): every run's envelope is 1 when
+        after < t < before and from <= t <= to (``raised_cosine_envelope``'s tests)."""
+        for w in range(width):
+            ramped = self.ramp[w] > 0.0
+            self.plateau.append((float(self.start[w].max()), float(self.end[w].min()),
+                                 float(np.max(self.start[w] + self.ramp[w], where=ramped,
+                                              initial=-math.inf)),
+                                 float(np.min(self.end[w] - self.ramp[w], where=ramped,
+                                              initial=math.inf))))
+        self.all_k = self.on_k.all(axis=1)
+        self.no_k = ~self.on_k.any(axis=1)
+        self.all_actuator = bool(self.on_actuator.all())
+        self.no_actuator = not self.on_actuator.any()
         noisy = [r for r, h in enumerate(humans) if h.noise_std != 0.0]
         self.noise = None
         if noisy:
@@ -108,13 +136,39 @@ class HumanArrays:
             for r in noisy:
                 self.noise[:, r] = human_noise(humans[r], times)
 
+    def _direction(self, theta_dot: np.ndarray, tau_a: np.ndarray) -> np.ndarray:
+        """Return every run's tanh(tau_a / tau0) or tanh(theta_dot / v0)."""
+        if self.all_actuator:
+            return exact_tanh(tau_a / self.torque_scale)
+        if self.no_actuator:
+            return exact_tanh(theta_dot / self.velocity_scale)
+        return exact_tanh(np.where(self.on_actuator, tau_a / self.torque_scale,
+                                   theta_dot / self.velocity_scale))
+
     def torque(self, k: int, t: float, theta_dot: np.ndarray,
                tau_a: np.ndarray) -> np.ndarray:
         """Return tau_k + tau_d [N m] at period ``k`` (time ``t``), ``tau_a`` held before."""
         runs = len(theta_dot)
         tau_k = np.zeros(runs)
         tau_d = np.zeros(runs)
-        for w in range(self.width):
+        direction = None
+        for w, (first, last) in enumerate(self.open):
+            if not first < t < last:
+                continue
+            after, before, since, until = self.plateau[w]
+            if after < t < before and since <= t <= until:
+                # every run inside its window's plateau: envelope 1.0, value = scale x dir
+                if direction is None:
+                    direction = self._direction(theta_dot, tau_a)
+                value = self.scale[w] * direction
+                if self.all_k[w]:
+                    tau_k = tau_k + value
+                elif self.no_k[w]:
+                    tau_d = tau_d + value
+                else:
+                    tau_k = np.where(self.on_k[w], tau_k + value, tau_k)
+                    tau_d = np.where(self.on_k[w], tau_d, tau_d + value)
+                continue
             active = (self.start[w] < t) & (t < self.end[w])
             idx = np.flatnonzero(active)
             if not len(idx):
@@ -163,6 +217,10 @@ class SensorArrays:
         self.resolutions = {k: np.array(v) for k, v in self.resolutions.items()}
         self.windows = {k: np.array(v) for k, v in self.windows.items()}
         self.history: dict[int, list[np.ndarray]] = {k: [] for k in self.windows}
+        self.all_velocity = bool(self.has_velocity.all())
+        self.one_resolution = None
+        if len(self.resolutions) == 1 and not self.ideal.any():
+            self.one_resolution = next(iter(self.resolutions))
         self.noise = None
         if any(c.noise_std and not c.ideal for c in configs):
             self.noise = np.zeros((steps + 1, runs))
@@ -174,10 +232,16 @@ class SensorArrays:
              theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (position, velocity) of read ``k``; NaN velocity where the drive has none."""
         jittered = theta if self.noise is None else theta + self.noise[k]
-        position = theta.copy()
-        for resolution, idx in self.resolutions.items():
-            position[idx] = quantize(jittered[idx], resolution)
-        velocity = np.where(self.has_velocity, theta_dot, np.nan)
+        if self.one_resolution is not None:
+            position = quantize(jittered, self.one_resolution)
+            if position is theta:
+                position = theta.copy()
+        else:
+            position = theta.copy()
+            for resolution, idx in self.resolutions.items():
+                position[idx] = quantize(jittered[idx], resolution)
+        velocity = theta_dot.copy() if self.all_velocity else \
+            np.where(self.has_velocity, theta_dot, np.nan)
         for window, idx in self.windows.items():
             history = self.history[window]
             history.append(position[idx])
