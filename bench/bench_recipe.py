@@ -1,7 +1,7 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
-"""
-The README's hand-run recipe, started again and again: does it fault by itself?
+The README's hand-run recipe, started again and again, to see whether it faults by itself.
+The README's hand-run recipe, started again and again: does it fault by itself.
 
 The four commands are read from README.md ("The nodes one at a time"), so the bench runs
 the recipe as written: recorder, trajectory publisher and controller, then the simulator
@@ -184,6 +184,7 @@ def one_start(index: int, duration: float, workdir: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the starts; print one JSON row each and the verdict, write the JSON file."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--starts', type=int, default=10)
     parser.add_argument('--duration', type=float, default=60.0,

@@ -454,7 +454,7 @@ def case_use_sim_time_at_run_time(env: dict[str, str], workdir: Path) -> dict:
 
 
 def case_startup_gap(env: dict[str, str], workdir: Path, settle: float = 0.5) -> dict:
-    """A gap in the first joint states of an autostarted real-time controller."""
+    """Open a gap in the first joint states of an autostarted real-time controller."""
     graph = Graph(env, workdir)
     obs = graph.obs
     try:

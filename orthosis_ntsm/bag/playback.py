@@ -1,8 +1,10 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-What ``orthosis_play`` takes from a bag, without ROS: the messages to play in log-time
-order, the QoS their publishers offered, and which topics' header stamps drive ``/clock``.
+What ``orthosis_play`` takes from a bag, without ROS.
+
+The messages to play in log-time order, the QoS their publishers offered, and which
+topics' header stamps drive ``/clock``.
 """
 
 from __future__ import annotations
