@@ -1,7 +1,7 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
+"""
 The README's hand-run recipe, started again and again, to see whether it faults by itself.
-The README's hand-run recipe, started again and again: does it fault by itself.
 
 The four commands are read from README.md ("The nodes one at a time"), so the bench runs
 the recipe as written: recorder, trajectory publisher and controller, then the simulator
