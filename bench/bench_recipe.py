@@ -40,6 +40,8 @@ sys.path.insert(0, str(ROOT))
 from baseline import bare_loop  # noqa: E402
 
 from orthosis_ntsm.bag.reader import read_series  # noqa: E402
+from orthosis_ntsm.core.controller_state import STATE_CODES  # noqa: E402
+from orthosis_ntsm.core.safety import SafetyState  # noqa: E402
 from orthosis_ntsm.ros.env import localhost_env  # noqa: E402
 
 RESULTS = HERE / 'results' / 'bench_recipe.json'
@@ -157,19 +159,25 @@ def one_start(index: int, duration: float, workdir: Path) -> dict:
         for node in reversed(list(nodes.values())):
             node.stop()
     series = read_series(bag, ['joint_states', 'controller_state'])
-    stamps = series['joint_states'].stamp / 1e9
+    stamps = series['joint_states'].stamp
     gaps = stamps[1:] - stamps[:-1]
     if len(gaps):
         # The simulator's view: gaps between the stamps it published (its ticks).
         worst = int(gaps.argmax())
         row['stamp_gap_max_ms'] = round(float(gaps[worst]) * 1e3, 2)
         row['stamp_gap_max_at_s'] = round(float(stamps[worst] - stamps[0]), 3)
-    fields = series['controller_state'].fields
-    used = np.isfinite(fields['state_age'])
-    age, tick = fields['state_age'][used], fields['tick_time'][used]
+    state = series['controller_state']
+    data = state.fields['data']
+    age, tick, code = (data[:, state.labels.index(name)]
+                       for name in ('state_age', 'tick_time', 'state'))
+    used = np.isfinite(age) & (code == STATE_CODES[SafetyState.ENABLED])   # while enabled
+    age, tick = age[used], tick[used]
+    if len(tick):
+        judged = tick - tick[0] < duration     # not the shutdown, the simulator stopped first
+        age, tick = age[judged], tick[judged]
     if len(age):
-        # The controller's view: how old the state its law used was, tick by tick, in the
-        # first 2 s of data (the graph still settling) and after.
+        # The controller's view while enabled: how old the state its law used was, tick by
+        # tick, in the first 2 s enabled and after.
         early = tick - tick[0] < 2.0
         row['state_age_max_ms'] = round(float(age.max()) * 1e3, 2)
         row['state_age_max_at_s'] = round(float(tick[age.argmax()] - tick[0]), 3)
