@@ -270,3 +270,29 @@ def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> Non
     with AnyReader([tmp_path / 'bag']) as reader:
         log_times = [t for _c, t, _d in reader.messages()]
     assert len(log_times) == 40 and progress[-1] == max(log_times)
+
+
+def test_a_gap_in_the_joint_states_is_said_at_once_and_in_the_summary(ros_env, tmp_path):
+    # Joint states stamped 1 ms apart, then 50 ms skipped (lost before the recorder took
+    # them, or never sent): a hand-run recorder says so, not only a later check of the bag.
+    from builtin_interfaces.msg import Time as TimeMsg
+    out = tmp_path / 'bag'
+    proc = start_recorder(ros_env, out)
+    pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        pubs.wait_matched(proc)
+        stamps_ms = list(range(1000, 1020)) + list(range(1070, 1090))
+        for ms in stamps_ms:
+            msg = JointState(name=['knee'], position=[0.5], velocity=[0.0], effort=[0.0])
+            msg.header.stamp = TimeMsg(sec=ms // 1000, nanosec=(ms % 1000) * 1_000_000)
+            pubs.states.publish(msg)
+        wait_recorded(out, '/joint_states', len(stamps_ms), proc)
+        output = stop(proc, signal.SIGINT)
+    finally:
+        pubs.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, output
+    assert 'no message stamped for 0.051 s before 1.070 s' in output, output
+    assert '/joint_states: 1 gaps over 10 ms (longest 0.051 s)' in output, output

@@ -38,6 +38,28 @@ def stamp_gaps(stamps: np.ndarray, max_gap: float) -> tuple[int, float]:
     return int(np.count_nonzero(steps > max_gap)), float(steps.max())
 
 
+class GapCounter:
+    """Count the steps between distinct stamps [ns] longer than ``max_gap_ns``, as they come."""
+
+    def __init__(self, max_gap_ns: int) -> None:
+        """Judge each stamp against the newest one before it."""
+        self.max_gap_ns = max_gap_ns
+        self.gaps = 0
+        self.longest_ns = 0
+        self._newest: int | None = None
+
+    def see(self, stamp_ns: int) -> int | None:
+        """Take a stamp; return the gap [ns] it closes when that is longer than the limit."""
+        newest, gap = self._newest, None
+        if newest is None or stamp_ns > newest:
+            self._newest = stamp_ns
+        if newest is not None and stamp_ns - newest > self.max_gap_ns:
+            gap = stamp_ns - newest
+            self.gaps += 1
+            self.longest_ns = max(self.longest_ns, gap)
+        return gap
+
+
 def check_lockstep(bag: str | Path, steps: int) -> list[str]:
     """Return what the lock-step bag lacks for ``steps`` steps (empty: complete)."""
     counts = bag_info(bag).counts
