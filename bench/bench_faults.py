@@ -79,6 +79,9 @@ def _jsonable(value):
 
 def judge_kill(r: dict) -> tuple[bool, str]:
     """Return (passed, outcome) of a simulator kill."""
+    if 'latency_ms' not in r:
+        return False, (f"the loop faulted before the kill ({r['fault_reason']}, a stall of "
+                       'the machine): not judged')
     measured = r['latency_ms'] if r['fault_ms'] is None else r['fault_ms']
     # As test_fault_injection: 50 ms in real time; in lock-step the plant cannot move
     # without commands, and the stall check waits LOCKSTEP_STALL_TIMEOUT before the 50 ms.

@@ -222,8 +222,14 @@ def case_sim_killed(env: dict[str, str], workdir: Path, mode: str, restart: bool
         expected = 'state_stalled' if mode == 'lockstep' else 'stale_state'
         fault = obs.wait_diag(lambda v: v.get('state') == 'FAULT', 'FAULT in /diagnostics',
                               after=mark, timeout=10.0)
-        diag_ns = next(t for t, v, _m in obs.diagnostics
-                       if t >= kill_ns and v.get('state') == 'FAULT')
+        after_kill = [t for t, v, _m in obs.diagnostics
+                      if t >= kill_ns and v.get('state') == 'FAULT']
+        if not after_kill:
+            # The FAULT came before the kill: a stall of the machine faulted the loop
+            # between the last look and the kill. Not the case judged: say so, and run again.
+            return {'mode': mode, 'state_before': 'FAULT before the kill',
+                    'fault_reason': fault['last_fault_reason']}
+        diag_ns = after_kill[0]
         # The controller's own time of the fault: the FAULT status goes out in the tick that
         # latched it, which publishes 0 A. Unlike the arrival times at this observer (a
         # Python thread in the test process), it carries no delay of the observer's own.

@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The bag_recorder node as its own process: clean close on SIGINT/SIGTERM, SIGKILL safety."""
 
+import contextlib
 from pathlib import Path
 import signal
 import subprocess
@@ -76,6 +77,21 @@ def start_recorder(env: dict, out: Path, *args: str) -> subprocess.Popen:
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
+@contextlib.contextmanager
+def recording(ros_env: dict, out: Path, *args: str, namespace: str = ''):
+    """Start a recorder and the test publishers, matched; kill what is left at the end."""
+    proc = start_recorder(ros_env, out, *args)
+    pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']), namespace)
+    try:
+        pubs.wait_matched(proc)
+        yield proc, pubs
+    finally:
+        pubs.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def wait_recorded(out: Path, topic: str, count: int, proc: subprocess.Popen) -> None:
     """Wait until the unfinished bag on disk holds count messages of topic."""
     deadline = time.monotonic() + TIMEOUT
@@ -105,20 +121,12 @@ def test_clean_close_on_signal(ros_env, tmp_path: Path, sig: int, storage: str,
                                namespace: str) -> None:
     out = tmp_path / 'bag'
     args = ['-s', storage] + (['--ros-args', '-r', f'__ns:={namespace}'] if namespace else [])
-    proc = start_recorder(ros_env, out, *args)
-    pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']), namespace)
-    try:
-        pubs.wait_matched(proc)
+    with recording(ros_env, out, *args, namespace=namespace) as (proc, pubs):
         for i in range(N):
             pubs.publish(i)
         wait_recorded(out, f'{namespace}/current_command', N, proc)
         wait_recorded(out, f'{namespace}/joint_states', N, proc)
         output = stop(proc, sig)
-    finally:
-        pubs.close()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     assert proc.returncode == 0, output
     info = bag_info(out)
     assert info.complete and info.storage == storage
@@ -200,21 +208,13 @@ def test_channels_carry_the_type_hash_ros_reports(ros_env, tmp_path: Path) -> No
     # publishers report in the graph (ros2 topic info -v), and type_description_hash in
     # metadata.yaml.
     out = tmp_path / 'bag'
-    proc = start_recorder(ros_env, out)
-    pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']))
-    try:
-        pubs.wait_matched(proc)
+    with recording(ros_env, out) as (proc, pubs):
         reported = {topic: str(pubs.node.get_publishers_info_by_topic(topic)[0].topic_type_hash)
                     for topic in ('/joint_states', '/current_command')}
         pubs.publish(0)
         wait_recorded(out, '/current_command', 1, proc)
         wait_recorded(out, '/joint_states', 1, proc)
         output = stop(proc, signal.SIGINT)
-    finally:
-        pubs.close()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     assert proc.returncode == 0, output
     assert all(value.startswith('RIHS01_') for value in reported.values()), reported
     with (out / 'bag.mcap').open('rb') as stream:
@@ -277,10 +277,7 @@ def test_a_gap_in_the_joint_states_is_said_at_once_and_in_the_summary(ros_env, t
     # them, or never sent): a hand-run recorder says so, not only a later check of the bag.
     from builtin_interfaces.msg import Time as TimeMsg
     out = tmp_path / 'bag'
-    proc = start_recorder(ros_env, out)
-    pubs = Publishers(int(ros_env['ROS_DOMAIN_ID']))
-    try:
-        pubs.wait_matched(proc)
+    with recording(ros_env, out) as (proc, pubs):
         stamps_ms = list(range(1000, 1020)) + list(range(1070, 1090))
         for ms in stamps_ms:
             msg = JointState(name=['knee'], position=[0.5], velocity=[0.0], effort=[0.0])
@@ -288,11 +285,6 @@ def test_a_gap_in_the_joint_states_is_said_at_once_and_in_the_summary(ros_env, t
             pubs.states.publish(msg)
         wait_recorded(out, '/joint_states', len(stamps_ms), proc)
         output = stop(proc, signal.SIGINT)
-    finally:
-        pubs.close()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     assert proc.returncode == 0, output
     assert 'no message stamped for 0.051 s before 1.070 s' in output, output
     assert '/joint_states: 1 gaps over 10 ms (longest 0.051 s)' in output, output
