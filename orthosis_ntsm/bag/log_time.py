@@ -20,11 +20,16 @@ CLOCK_HISTORY = 20000
 """/clock samples kept for the mapping (20 s at 1 kHz; a batch is far shorter)."""
 
 
-def clock_sim_ns(data: bytes) -> int:
-    """Return the time [ns] in a CDR-serialized rosgraph_msgs/Clock."""
+def leading_time_ns(data: bytes) -> int:
+    """Return the builtin_interfaces/Time [ns] a CDR message starts with (Clock, Header)."""
     order = '<' if data[1] == 1 else '>'
     sec, nanosec = struct.unpack_from(order + 'iI', data, 4)
     return sec * 1_000_000_000 + nanosec
+
+
+def clock_sim_ns(data: bytes) -> int:
+    """Return the time [ns] in a CDR-serialized rosgraph_msgs/Clock."""
+    return leading_time_ns(data)
 
 
 class ReceiveClock:

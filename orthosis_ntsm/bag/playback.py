@@ -9,12 +9,12 @@ topics' header stamps drive ``/clock``.
 
 from __future__ import annotations
 
-import struct
 from typing import Any, Iterable, Sequence
 
 from rosbags.typesys import get_typestore, Stores
 import yaml
 
+from orthosis_ntsm.bag.log_time import leading_time_ns
 from orthosis_ntsm.bag.reader import iter_raw
 from orthosis_ntsm.core.topics import CLOCK
 from orthosis_ntsm.errors import BagError, OrthosisError
@@ -93,10 +93,7 @@ def has_header(msgtype: str) -> bool:
 
 def header_stamp_ns(data: bytes) -> int | None:
     """Return header.stamp [ns] of a CDR message that starts with a Header."""
-    if len(data) < 12:
-        return None
-    sec, nanosec = struct.unpack_from('<iI', data, 4)
-    return sec * 1_000_000_000 + nanosec
+    return leading_time_ns(data) if len(data) >= 12 else None
 
 
 AHEAD_LIMIT_NS = 20_000_000

@@ -129,7 +129,7 @@ class ControllerNode(Node):
         self._stall_timer = self.create_timer(
             STALL_CHECK_PERIOD, self._on_stall_check, clock=self._steady)
         clock = 'lock-step (sim time)' if self._lockstep else 'real time'
-        settle = float(values['autostart_settle']) if not self._lockstep else 0.0
+        settle = self.supervisor.params['autostart_settle']   # 0 in lock-step
         autostart = (f' (autostart on a valid joint state and reference, after {settle:g} s '
                      'of steady joint states)' if values['autostart'] else '')
         self.get_logger().info(

@@ -151,9 +151,10 @@ class BagRecorder(Node):
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
         self._newest: dict[str, int] = {}
-        self._gaps: dict[str, GapCounter] = {}
-        """Joint states: the stretches their stamps skip (lost or never sent)."""
         """Topic -> the log time [ns] of its newest message written."""
+        self._joint_states = self.resolve_topic_name(JOINT_STATES)
+        self._gaps = GapCounter(round(REALTIME_MAX_GAP * 1e9))
+        """The stretches the joint states' stamps skip (lost or never sent)."""
         self._progress_ns: int | None = None
         self._progress_pub = self.create_publisher(ClockMsg, RECORDER_PROGRESS, PROGRESS_QOS)
         self._progress_timer = self.create_timer(BATCH_PERIOD, self._publish_progress,
@@ -204,8 +205,7 @@ class BagRecorder(Node):
         def clock_now() -> int:
             return node_clock.now().nanoseconds
         is_clock = topic == '/clock'
-        gaps = (self._gaps.setdefault(topic, GapCounter(round(REALTIME_MAX_GAP * 1e9)))
-                if topic == self.resolve_topic_name(JOINT_STATES) else None)
+        is_joint_states = topic == self._joint_states
 
         def write(data: bytes, info: dict) -> None:
             received = info['received_timestamp']
@@ -216,8 +216,8 @@ class BagRecorder(Node):
             log_ns = receive.log_ns(topic, received, clock_now)
             writer.write(conn, log_ns, data)
             self._newest[topic] = log_ns
-            if gaps is not None:
-                self._judge_gap(topic, gaps, header_stamp_ns(data))
+            if is_joint_states:
+                self._judge_gap(header_stamp_ns(data))
 
         subscription = create_draining_subscription(
             self, cls, topic, write, compatible_qos(profiles), raw=True, with_info=True)
@@ -246,20 +246,15 @@ class BagRecorder(Node):
             self._progress_ns = progress
             self._progress_pub.publish(ClockMsg(clock=Time(nanoseconds=progress).to_msg()))
 
-    def _judge_gap(self, topic: str, gaps: GapCounter, stamp_ns: int | None) -> None:
+    def _judge_gap(self, stamp_ns: int | None) -> None:
         """Warn (at most once a second) when the joint states' stamps skip a stretch."""
-        gap = None if stamp_ns is None else gaps.see(stamp_ns)
+        gap = None if stamp_ns is None else self._gaps.see(stamp_ns)
         if gap is not None:
             self.get_logger().warning(
-                f'{topic}: no message stamped for {gap / 1e9:.3f} s before '
+                f'{self._joint_states}: no message stamped for {gap / 1e9:.3f} s before '
                 f'{stamp_ns / 1e9:.3f} s (lost before the recorder took them, or never '
-                f'sent); {gaps.gaps} gaps over {REALTIME_MAX_GAP * 1e3:g} ms so far',
+                f'sent); {self._gaps.gaps} gaps over {REALTIME_MAX_GAP * 1e3:g} ms so far',
                 throttle_duration_sec=1.0)
-
-    @property
-    def gaps(self) -> dict[str, tuple[int, float]]:
-        """Return {topic: (gaps, longest [s])} of the joint states' stamps so far."""
-        return {topic: (c.gaps, c.longest_ns / 1e9) for topic, c in self._gaps.items()}
 
     def close(self) -> str:
         """Write what the subscriptions still hold, close the bag completely; return a summary."""
@@ -268,8 +263,9 @@ class BagRecorder(Node):
             drain(subscription, write, True)
         counts = self._writer.counts
         self._writer.close()
-        holes = ''.join(f'; {topic}: {n} gaps over {REALTIME_MAX_GAP * 1e3:g} ms (longest '
-                        f'{longest:.3f} s)' for topic, (n, longest) in self.gaps.items() if n)
+        gaps = self._gaps
+        holes = (f'; {self._joint_states}: {gaps.gaps} gaps over {REALTIME_MAX_GAP * 1e3:g} ms '
+                 f'(longest {gaps.longest_ns / 1e9:.3f} s)' if gaps.gaps else '')
         return f'closed {self._writer.path}: {sum(counts.values())} messages {counts}{holes}'
 
 

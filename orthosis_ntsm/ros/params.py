@@ -170,8 +170,6 @@ class ParameterGate:
         """Install the pre-, on- and post-set callbacks; declare ``specs`` first."""
         self._node = node
         self._specs = {spec.name: spec for spec in specs}
-        self._start_only = {spec.name for spec in specs if spec.read_only} | set(
-            START_ONLY_BUILTINS)
         self._cross_check = cross_check
         self._on_change = on_change
         node.add_pre_set_parameters_callback(self.pre_set)
@@ -207,7 +205,7 @@ class ParameterGate:
     def on_set(self, parameters: list[Parameter]) -> SetParametersResult:
         """Accept ``parameters`` only if none is start-only and the resulting set is valid."""
         for parameter in parameters:
-            if parameter.name in self._start_only:
+            if parameter.name in START_ONLY_BUILTINS:   # read-only specs: rclpy refuses
                 reason = start_only_reason(parameter.name)
                 self._node.get_logger().warning(f'parameter change refused: {reason}')
                 return SetParametersResult(successful=False, reason=reason)
