@@ -31,6 +31,7 @@ trace = {trace!r}
 marker = open(trace + '/trace_marker', 'w') if trace else None
 end = time.monotonic() + {seconds}
 last = time.monotonic()
+wall_offset = time.time() - last
 periods = []
 while last < end:
     time.sleep(0.001)
@@ -43,10 +44,12 @@ while last < end:
         open(trace + '/tracing_on', 'w').write('0')
         marker = None
     last = now
-print(json.dumps({{'periods': periods, 'fifo': fifo}}))
+print(json.dumps({{'periods': periods, 'fifo': fifo, 'start': last - sum(periods),
+                  'wall_offset': wall_offset}}))
 """
 """
-The bare loop. Given a tracefs directory, at its first period over ``stall`` seconds it
+The bare loop. It prints its periods, its start (CLOCK_MONOTONIC) and the wall clock's
+offset from CLOCK_MONOTONIC, so its stalls can be set beside stamps of the wall clock. Given a tracefs directory, at its first period over ``stall`` seconds it
 writes ``STALL pid cpu start end`` (CLOCK_MONOTONIC) into the trace and stops tracing.
 """
 
@@ -158,7 +161,8 @@ def bare_loop(seconds: float, trace: Path | None = None, stall: float = 5e-3,
 
     Keys: ticks, late (period more than 5 ms over 1 ms), run_max (longest run of late
     ticks), period_p99_us, period_error_p99_us, period_max_ms, fifo, seconds, steal_s,
-    and with ``keep_periods`` the periods [s] themselves. With ``trace`` (tracefs, tracing
+    stalls (each period over 5 ms as [start, end] on the wall clock [s]), and with
+    ``keep_periods`` the periods [s] themselves. With ``trace`` (tracefs, tracing
     on), the first period over ``stall`` [s] is marked in the trace and ends the tracing
     (LOOP).
     """
@@ -177,12 +181,28 @@ def bare_loop(seconds: float, trace: Path | None = None, stall: float = 5e-3,
         else:
             run = 0
     p99 = int(0.99 * (len(periods) - 1)) if periods else 0
-    return {'ticks': len(periods), 'late': late, 'run_max': run_max,
+    stalls, at = [], data['start'] + data['wall_offset']
+    for period in data['periods']:
+        if period > 5e-3:
+            stalls.append([round(at, 6), round(at + period, 6)])
+        at += period
+    return {'ticks': len(periods), 'late': late, 'run_max': run_max, 'stalls': stalls,
             'period_p99_us': periods[p99] * 1e6 if periods else math.nan,
             'period_error_p99_us': errors[p99] * 1e6 if errors else math.nan,
             'period_max_ms': periods[-1] * 1e3 if periods else math.nan,
             'fifo': data['fifo'], 'seconds': seconds, 'steal_s': steal_seconds() - steal,
             **({'periods': data['periods']} if keep_periods else {})}
+
+
+def machine_pause(start: float, end: float, stalls: list[list[float]],
+                  slack: float = 2e-3) -> bool:
+    """
+    Return True when a bare-loop stall overlaps [start, end] [s] and is about as long.
+
+    "About as long": at least the interval less ``slack`` (two periods of the loop). A gap
+    in a node's output that the bare loop beside it shared is the machine's pause.
+    """
+    return any(a < end and b > start and b - a >= end - start - slack for a, b in stalls)
 
 
 def describe(floor: dict) -> str:

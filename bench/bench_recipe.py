@@ -1,19 +1,24 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The README's hand-run recipe, started again and again, to see whether it faults by itself.
+The README's hand-run recipe (or the runner), started again and again: faults and lost states.
 
-The four commands are read from README.md ("The nodes one at a time"), so the bench runs
-the recipe as written: recorder, trajectory publisher and controller, then the simulator
-once the recorder logged ``recording`` and the controller ``output DISABLED``. Each start
-runs ``--duration`` seconds after the controller's autostart enabled the output; a
-``FAULT`` logged by the controller in that time is a spurious fault (nothing was wrong but
-the machine). Per start it reports the fault, the longest gap between the simulator's
-joint-state stamps and when it came, the oldest state the controller's law used, and the
-longest gap as the recorder received them. A bare 1 kHz loop runs beside the recipe, on its
-own, for the machine's share of the gaps. Target: no fault in at least 9 of 10 starts.
+``--via recipe`` (default): the four commands are read from README.md ("The nodes one at a
+time"), so the bench runs the recipe as written: recorder, trajectory publisher and
+controller, then the simulator once the recorder logged ``recording`` and the controller
+``output DISABLED``. Each start runs ``--duration`` seconds after the controller's autostart
+enabled the output. ``--via runner``: ``orthosis_experiment --mode realtime`` for
+``--duration`` seconds with the runner's defaults. A ``FAULT`` in that time is a spurious
+fault (nothing was wrong but the machine). Per start it reports the fault, the
+``joint_states`` stamp gaps over 10 ms in the bag (states lost or never sent), the longest,
+the oldest state the controller's law used, and the longest gap as the recorder received
+them. A bare 1 kHz loop runs beside it for the whole bench: a gap or fault that coincides
+with a stall of that loop about as long is counted as the machine's pause, apart from the
+graph's own. Target: every start without a fault and without a gap over 10 ms, pauses of
+the machine aside.
 
-    .venv/bin/python bench/bench_recipe.py [--starts 10] [--duration 60] [--hogs 2]
+    .venv/bin/python bench/bench_recipe.py [--via recipe|runner] [--starts 10]
+        [--duration 60] [--hogs 2]
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 from baseline import bare_loop  # noqa: E402, I100
+from baseline import machine_pause  # noqa: E402
 from baseline import start_hogs  # noqa: E402
 from baseline import stop_hogs  # noqa: E402
 from orthosis_ntsm.bag.reader import read_series  # noqa: E402
@@ -45,7 +51,8 @@ from orthosis_ntsm.core.controller_state import STATE_CODES  # noqa: E402
 from orthosis_ntsm.core.safety import SafetyState  # noqa: E402
 from orthosis_ntsm.ros.env import localhost_env  # noqa: E402
 
-RESULTS = HERE / 'results' / 'bench_recipe.json'
+RESULTS = HERE / 'results'
+"""Where the JSON goes: bench_recipe_<via>.json."""
 SECTION = '## The nodes one at a time'
 READY_TIMEOUT = 60.0
 """Seconds to wait for a node's start-up line (discovery, imports) before giving up."""
@@ -125,7 +132,7 @@ def log_stamp(line: str) -> float:
     return float(re.search(r'\[(\d+\.\d+)\]', line).group(1))
 
 
-def one_start(index: int, duration: float, workdir: Path) -> dict:
+def recipe_start(index: int, duration: float, workdir: Path) -> dict:
     """Run the recipe once for ``duration`` s after autostart; return what happened."""
     env = localhost_env(os.environ, 60 + index % 30)
     env['PATH'] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
@@ -155,10 +162,35 @@ def one_start(index: int, duration: float, workdir: Path) -> dict:
         fault = controller.wait_for(r'FAULT \(', duration)
         row['fault'] = fault
         if fault is not None:
+            row['fault_at'] = log_stamp(fault)
             row['fault_after_enable_s'] = round(log_stamp(fault) - log_stamp(enabled), 3)
     finally:
         for node in reversed(list(nodes.values())):
             node.stop()
+    return judge_bag(row, bag, duration)
+
+
+def runner_start(index: int, duration: float, workdir: Path) -> dict:
+    """Run ``orthosis_experiment --mode realtime`` once; return what happened."""
+    env = localhost_env(os.environ, 60 + index % 30)
+    out = workdir / f'run_{index:02d}'
+    argv = [str(Path(sys.executable).parent / 'orthosis_experiment'), '--scenario',
+            'subject1', '--mode', 'realtime', '--duration', f'{duration:g}', '--out', str(out)]
+    done = subprocess.run(argv, env=env, cwd=ROOT, capture_output=True, text=True)
+    row: dict = {'start': index, 'exit': done.returncode}
+    if not (out / 'bag').is_dir():
+        row['error'] = 'no bag: ' + (done.stderr.strip().splitlines() or ['no output'])[-1]
+        return row
+    row = judge_bag(row, out / 'bag', duration)
+    faulted = row.pop('first_fault_tick', None)
+    row['fault'] = None if faulted is None else f'FAULT in controller_state at {faulted:.3f}'
+    if faulted is not None:
+        row['fault_at'] = faulted
+    return row
+
+
+def judge_bag(row: dict, bag: Path, duration: float) -> dict:
+    """Add what the bag says to ``row``: joint-state gaps, state age, the first FAULT tick."""
     series = read_series(bag, ['joint_states', 'controller_state'])
     stamps = series['joint_states'].stamp
     gaps = stamps[1:] - stamps[:-1]
@@ -168,10 +200,17 @@ def one_start(index: int, duration: float, workdir: Path) -> dict:
         row['stamp_gap_max_ms'] = round(float(gaps[worst]) * 1e3, 2)
         row['stamp_gap_max_at_s'] = round(float(stamps[worst] - stamps[0]), 3)
         row['stamp_gaps_over_10ms'] = int((gaps > 0.010).sum())
+        row['gap_spans'] = [[float(stamps[i]), float(stamps[i + 1])]
+                            for i in np.flatnonzero(gaps > 0.010)]
     state = series['controller_state']
     data = state.fields['data']
     age, tick, code = (data[:, state.labels.index(name)]
                        for name in ('state_age', 'tick_time', 'state'))
+    # A FAULT once the simulator has stopped (its last state) is the shutdown's, not the run's.
+    faults = np.flatnonzero((code == STATE_CODES[SafetyState.FAULT])
+                            & (tick <= stamps[-1] if len(stamps) else True))
+    if len(faults):
+        row['first_fault_tick'] = float(tick[faults[0]])
     used = np.isfinite(age) & (code == STATE_CODES[SafetyState.ENABLED])   # while enabled
     age, tick = age[used], tick[used]
     if len(tick):
@@ -193,9 +232,21 @@ def one_start(index: int, duration: float, workdir: Path) -> dict:
     return row
 
 
+def attribute(row: dict, stalls: list[list[float]]) -> None:
+    """Split ``row``'s gaps and fault into the machine's pauses and the graph's own."""
+    spans = row.pop('gap_spans', [])
+    paused = sum(machine_pause(a, b, stalls) for a, b in spans)
+    row['gaps_machine'], row['gaps_graph'] = paused, len(spans) - paused
+    fault_at = row.pop('fault_at', None)
+    row['fault_machine'] = fault_at is not None and machine_pause(
+        fault_at - 0.05, fault_at, stalls, slack=0.04)   # a stall >= 10 ms in the 50 ms before
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the starts; print one JSON row each and the verdict, write the JSON file."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--via', choices=('recipe', 'runner'), default='recipe',
+                        help="the README's hand-run recipe or orthosis_experiment")
     parser.add_argument('--starts', type=int, default=10)
     parser.add_argument('--duration', type=float, default=60.0,
                         help='seconds each start runs after autostart (default 60)')
@@ -210,25 +261,34 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='bench_recipe_') as tmp:
         loop.start()
         for index in range(args.starts):
-            row = one_start(index, args.duration, Path(tmp))
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+            start = recipe_start if args.via == 'recipe' else runner_start
+            rows.append(start(index, args.duration, Path(tmp)))
         loop.join()
     stop_hogs(hogs)
+    for row in rows:
+        attribute(row, floor.get('stalls', []))
+        print(json.dumps(row), flush=True)
     clean = sum(1 for row in rows if 'error' not in row and not row.get('fault'))
+    whole = sum(1 for row in rows if 'error' not in row and not row.get('fault')
+                and not row.get('stamp_gaps_over_10ms'))
+    graph_whole = sum(1 for row in rows if 'error' not in row and not row.get('gaps_graph')
+                      and (not row.get('fault') or row.get('fault_machine')))
     result = {
         'date': datetime.date.today().isoformat(),
         'commit': subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT,
                                  capture_output=True, text=True).stdout.strip(),
         'load_average': os.getloadavg(), 'starts': args.starts, 'duration': args.duration,
-        'hogs': args.hogs,
-        'clean_starts': clean, 'target_met': clean >= 0.9 * args.starts, 'rows': rows,
-        'bare_loop': floor}
-    RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2))
-    print(f'{clean} of {args.starts} starts ran {args.duration:g} s without a fault '
-          f"(target 9 of 10): {'met' if result['target_met'] else 'NOT met'}; bare loop: "
-          f"{floor.get('late', floor)}")
+        'hogs': args.hogs, 'via': args.via, 'clean_starts': clean, 'whole_starts': whole,
+        'whole_starts_but_machine_pauses': graph_whole,
+        'target_met': graph_whole == args.starts, 'rows': rows,
+        'bare_loop': {key: value for key, value in floor.items() if key != 'stalls'}}
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / f'bench_recipe_{args.via}.json').write_text(json.dumps(result, indent=2))
+    print(f'{args.via}: {clean} of {args.starts} starts ran {args.duration:g} s without a '
+          f'fault; {whole} also without a joint_states gap over 10 ms; {graph_whole} with '
+          "neither but the machine's pauses (target: all): "
+          f"{'met' if result['target_met'] else 'NOT met'}; bare loop beside it: "
+          f"{floor.get('late', floor)} periods > 5 ms late")
     return 0
 
 
