@@ -49,8 +49,9 @@ print(json.dumps({{'periods': periods, 'fifo': fifo, 'start': last - sum(periods
 """
 """
 The bare loop. It prints its periods, its start (CLOCK_MONOTONIC) and the wall clock's
-offset from CLOCK_MONOTONIC, so its stalls can be set beside stamps of the wall clock. Given a tracefs directory, at its first period over ``stall`` seconds it
-writes ``STALL pid cpu start end`` (CLOCK_MONOTONIC) into the trace and stops tracing.
+offset from CLOCK_MONOTONIC, so its stalls can be set beside stamps of the wall clock.
+Given a tracefs directory, at its first period over ``stall`` seconds it writes
+``STALL pid cpu start end`` (CLOCK_MONOTONIC) into the trace and stops tracing.
 """
 
 
