@@ -263,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
         for index in range(args.starts):
             start = recipe_start if args.via == 'recipe' else runner_start
             rows.append(start(index, args.duration, Path(tmp)))
+            print(f"start {index}: fault {rows[-1].get('fault')}, "
+                  f"{rows[-1].get('stamp_gaps_over_10ms')} gaps over 10 ms", flush=True)
         loop.join()
     stop_hogs(hogs)
     for row in rows:
