@@ -183,7 +183,14 @@ def runner_start(index: int, duration: float, workdir: Path) -> dict:
         return row
     row = judge_bag(row, out / 'bag', duration)
     faulted = row.pop('first_fault_tick', None)
-    row['fault'] = None if faulted is None else f'FAULT in controller_state at {faulted:.3f}'
+    log = out / 'logs' / 'ntsm_controller.log'
+    lines = (log.read_text(errors='replace').splitlines() if log.is_file() else []) \
+        + done.stderr.splitlines()
+    said = [line for line in lines if 'FAULT (' in line or 'bag incomplete' in line]
+    row['fault'] = None if faulted is None else ' | '.join(
+        said[:1] or [f'FAULT in controller_state at {faulted:.3f}'])
+    if said:
+        row['said'] = said[:3]
     if faulted is not None:
         row['fault_at'] = faulted
     return row

@@ -36,9 +36,11 @@ def test_parse_param_routes_to_nodes():
     assert parse_param('trajectory_publisher.mean:=0.8') == ('trajectory', 'mean', '0.8')
 
 
-@pytest.mark.parametrize('mode,loop', [('lockstep', {'sim', 'controller', 'trajectory'}),
-                                       ('realtime', {'sim', 'controller'})])
-def test_rt_priority_goes_to_the_loop_nodes_of_the_mode(tmp_path, mode, loop):
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_rt_priority_goes_to_the_loop_nodes_and_the_trajectory_publisher(tmp_path, mode):
+    # The trajectory publisher too, in real time as well: the controller faults on a
+    # reference older than 100 ms, which a publisher at normal scheduling beside CPU hogs
+    # was starved of.
     from orthosis_ntsm.cli.experiment import build_parser
     from orthosis_ntsm.cli.experiment import node_specs
     from orthosis_sim.scenario import load_scenario
@@ -49,8 +51,8 @@ def test_rt_priority_goes_to_the_loop_nodes_of_the_mode(tmp_path, mode, loop):
         specs = node_specs(args, load_scenario('dummy'), 1.0)
         return {spec.key: spec.env.get('ORTHOSIS_RT_PRIORITY') for spec in specs}
 
-    assert prioritised() == {key: ('50' if key in loop else '40' if key == 'recorder' else None)
-                             for key in ('recorder', 'sim', 'controller', 'trajectory')}
+    assert prioritised() == {'recorder': '40', 'sim': '50', 'controller': '50',
+                             'trajectory': '50'}
     assert prioritised('--rt-priority', '5')['recorder'] is None
     assert set(prioritised('--rt-priority', '0').values()) == {None}
 

@@ -131,11 +131,13 @@ DEFAULT_RT_PRIORITY = 50
 """
 SCHED_FIFO priority of the control loop's nodes (ros2_control's default for its loop).
 
-Real time, the simulator and the controller: at normal scheduling their ticks wait behind
-every other process (several times more ticks > 5 ms late, latency p99 above 2 ms).
-Lock-step, also the trajectory: a period is a chain of wake-ups (command -> simulator ->
-joint_states and /clock -> controller -> command), each of which would otherwise wait its
-turn behind the recorder. The recorder runs RECORDER_RT_BELOW under them, and in lock-step
+The simulator and the controller: at normal scheduling their ticks wait behind every other
+process (several times more ticks > 5 ms late, latency p99 above 2 ms). The trajectory
+publisher too: in real time the controller faults on a reference older than 100 ms
+(``reference_timeout``), and at normal scheduling beside two CPU hogs it was starved that
+long in 2 of 4 runs of 30 s (``bench/bench_recipe.py --via runner --hogs 2``); in lock-step
+a period is a chain of wake-ups (command -> simulator -> joint_states and /clock ->
+controller -> command), each of which would otherwise wait its turn behind the recorder. The recorder runs RECORDER_RT_BELOW under them, and in lock-step
 the simulator paces itself by the recorder's progress (RECORDER_LEAD), so the loop cannot
 starve it.
 """
@@ -164,8 +166,8 @@ cost each node 5 % of a core (13-16 % as a busy-wait) and, measured beside a bar
 same runs, bought no period error p99 and no latency p99 (doc/realtime.md).
 """
 
-RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}
-"""Per mode, the nodes that get ``--rt-priority``."""
+RT_NODES = ('sim', 'controller', 'trajectory')
+"""The nodes that get ``--rt-priority`` (in both modes)."""
 
 
 def parse_param(text: str) -> tuple[str, str, str]:
@@ -236,9 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', required=True, type=Path, help='output folder DIR')
     parser.add_argument('--rt-priority', type=int, default=DEFAULT_RT_PRIORITY,
                         choices=range(0, 100), metavar='{0..99}',
-                        help='SCHED_FIFO priority of the simulator and controller (in '
-                             'lock-step also of the trajectory publisher; the recorder runs '
-                             f'{RECORDER_RT_BELOW} below) '
+                        help='SCHED_FIFO priority of the simulator, controller and '
+                             f'trajectory publisher (the recorder runs {RECORDER_RT_BELOW} '
+                             'below) '
                              f'(default {DEFAULT_RT_PRIORITY}, as ros2_control; 0 = normal '
                              'scheduling; without the permission the nodes say so and run on)')
     parser.add_argument('--cpu-affinity', action='append', default=[], type=parse_affinity,
@@ -392,7 +394,7 @@ def node_specs(args: argparse.Namespace, scenario, duration: float,
             ros_args += ['-r', f'__ns:=/{args.namespace.strip("/")}']
         for name, value in params[key].items():
             ros_args += ['-p', f'{name}:={value}']
-        priority = (args.rt_priority if key in RT_NODES[args.mode]
+        priority = (args.rt_priority if key in RT_NODES
                     else args.rt_priority - RECORDER_RT_BELOW if key == 'recorder' else 0)
         env = {RT_PRIORITY_VARIABLE: str(priority)} if min(args.rt_priority, priority) > 0 else {}
         if key in affinity:
