@@ -137,9 +137,9 @@ publisher too: in real time the controller faults on a reference older than 100 
 (``reference_timeout``), and at normal scheduling beside two CPU hogs it was starved that
 long in 2 of 4 runs of 30 s (``bench/bench_recipe.py --via runner --hogs 2``); in lock-step
 a period is a chain of wake-ups (command -> simulator -> joint_states and /clock ->
-controller -> command), each of which would otherwise wait its turn behind the recorder. The recorder runs RECORDER_RT_BELOW under them, and in lock-step
-the simulator paces itself by the recorder's progress (RECORDER_LEAD), so the loop cannot
-starve it.
+controller -> command), each of which would otherwise wait its turn behind the recorder.
+The recorder runs RECORDER_RT_BELOW under them, and in lock-step the simulator paces itself
+by the recorder's progress (RECORDER_LEAD), so the loop cannot starve it.
 """
 
 RECORDER_RT_BELOW = 10
