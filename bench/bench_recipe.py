@@ -242,8 +242,14 @@ def judge_bag(row: dict, bag: Path, duration: float) -> dict:
 def attribute(row: dict, stalls: list[list[float]]) -> None:
     """Split ``row``'s gaps and fault into the machine's pauses and the graph's own."""
     spans = row.pop('gap_spans', [])
-    paused = sum(machine_pause(a, b, stalls) for a, b in spans)
-    row['gaps_machine'], row['gaps_graph'] = paused, len(spans) - paused
+    own = [(a, b) for a, b in spans if not machine_pause(a, b, stalls)]
+    row['gaps_machine'], row['gaps_graph'] = len(spans) - len(own), len(own)
+    if own:
+        # The first few of the graph's own, each with the bare loop's longest stall near it.
+        near = [max([y - x for x, y in stalls if x < b + 0.1 and y > a - 0.1], default=0.0)
+                for a, b in own[:5]]
+        row['own_gaps_ms'] = [[round((b - a) * 1e3, 1), round(n * 1e3, 1)]
+                              for (a, b), n in zip(own[:5], near)]
     fault_at = row.pop('fault_at', None)
     row['fault_machine'] = fault_at is not None and machine_pause(
         fault_at - 0.05, fault_at, stalls, slack=0.04)   # a stall >= 10 ms in the 50 ms before
