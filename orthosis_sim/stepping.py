@@ -98,7 +98,7 @@ class RecorderPacing:
         """Pace on a recorder allowed ``lead_ns`` of sim time behind; 0 = do not pace."""
         self.lead_ns = lead_ns
         self.recorded_ns: int | None = None
-        """The recorder's newest log time [ns], None before its first progress."""
+        """The recorder's progress [ns] (its slowest per-step topic), None before the first."""
         self.waits = 0
         """Times a command was held for the recorder."""
         self._held: deque[float] = deque()
@@ -132,7 +132,7 @@ class RecorderPacing:
         return True
 
     def progress(self, recorded_ns: int, wall: float) -> None:
-        """Take the recorder's newest log time."""
+        """Take the recorder's latest recorder_progress [ns]."""
         self.recorded_ns = recorded_ns
         self._progress_at = wall
 

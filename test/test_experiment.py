@@ -268,9 +268,12 @@ def test_lockstep_stops_only_once_the_recorder_has_the_last_step(ros_env, tmp_pa
 
     assert not recorded_through(None, 5) and not recorded_through(4, 5)
     assert recorded_through(5, 5)
+    # joint_states(t) goes out before /clock(t): its last message may be logged a period
+    # early, and the flush at the stop brings that one in.
+    assert recorded_through(4, 5, 1) and not recorded_through(3, 5, 1)
     lines: list[str] = []
     session = Session(argparse.Namespace(mode='lockstep', namespace=''), [], {}, tmp_path,
-                      1.0, lines.append)
+                      1.0, lines.append, period=0.001)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(ros_env['ROS_DOMAIN_ID']))
     executor = SingleThreadedExecutor(context=context)

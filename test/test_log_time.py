@@ -6,6 +6,7 @@ import struct
 
 from orthosis_ntsm.bag.log_time import clock_sim_ns
 from orthosis_ntsm.bag.log_time import ReceiveClock
+from orthosis_ntsm.bag.log_time import StepProgress
 
 
 def test_wall_clock_logs_each_receive_time_never_going_back():
@@ -82,3 +83,47 @@ def test_clock_batch_notes_each_clock_before_logging_it():
         one.on_clock(received, sim)
         expected.append(one.log_ns('/clock', received))
     assert batch.clock_batch('/clock', [10, 20, 20, 15], [100, 200, 300, 400]) == expected
+
+
+def step_progress(newest: dict[str, int], wall: float = 0.0) -> int | None:
+    """Return the progress of a recorder that wrote ``newest`` at wall time 0."""
+    progress = StepProgress(idle=5.0)
+    for topic, log_ns in newest.items():
+        progress.wrote(topic, log_ns, 0.0)
+    return progress.at(wall)
+
+
+def test_progress_is_the_slowest_per_step_topic():
+    # The flake this fixes: progress was the newest log time on ANY topic, so the runner
+    # stopped the publishers while 418 current_command and human_torque messages were still
+    # on their way to a starved recorder. The slowest per-step topic counts; the reference
+    # (ahead of the clock), /clock and /diagnostics do not.
+    newest = {'/joint_states': 2_000, '/clock': 2_000, '/human_torque': 1_582,
+              '/current_command': 1_590, '/controller_state': 1_600, '/reference': 2_100,
+              '/diagnostics': 2_000}
+    assert step_progress(newest) == 1_582
+    assert step_progress({**newest, '/human_torque': 2_000}) == 1_590
+    # Every leg's per-step topics count, by their last name component.
+    legs = {'/rehab/left/joint_states': 5, '/rehab/right/joint_states': 3,
+            '/rehab/left/current_command': 5, '/rehab/right/current_command': 4, '/clock': 5}
+    assert step_progress(legs) == 3
+    # A topic with no message yet does not hold it; none at all: nothing to report.
+    assert step_progress({'/joint_states': 7, '/clock': 9}) == 7
+    assert step_progress({}) is None
+    # A recorder of none of the per-step topics reports its newest log time.
+    assert step_progress({'/clock': 9, '/reference': 12}) == 12
+
+
+def test_a_per_step_topic_silent_for_long_stops_holding_the_progress():
+    # Commands logged early (a /clock sample waiting for its resend) and then none, because
+    # the simulator holds for the recorder: after PROGRESS_IDLE that topic no longer counts.
+    progress = StepProgress(idle=5.0)
+    progress.wrote('/current_command', 2_316, 0.0)
+    progress.wrote('/joint_states', 2_397, 4.0)
+    progress.wrote('/human_torque', 2_397, 4.0)
+    assert progress.at(4.9) == 2_316
+    assert progress.at(5.0) == 2_397
+    progress.wrote('/current_command', 2_397, 5.1)   # stepping again: it counts again
+    progress.wrote('/joint_states', 2_398, 5.1)
+    assert progress.at(5.2) == 2_397
+    assert progress.at(11.0) == 2_398                 # all silent: the newest

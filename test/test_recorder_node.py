@@ -229,9 +229,10 @@ def test_channels_carry_the_type_hash_ros_reports(ros_env, tmp_path: Path) -> No
     assert bag_info(out).type_hashes == reported
 
 
-def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> None:
-    # recorder_progress (what a lock-step simulator paces itself by) carries the log time
-    # of the newest message written, and moves only when something new was written.
+def test_progress_is_the_slowest_topic_s_newest_log_time(ros_env, tmp_path: Path) -> None:
+    # recorder_progress (what a lock-step simulator paces itself by, and the runner's end
+    # wait) carries the oldest of the per-step topics' newest log times (here joint_states
+    # and current_command), and moves only when something new was written.
     from orthosis_ntsm.nodes.recorder import BagRecorder
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
@@ -259,7 +260,7 @@ def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> Non
     for i in range(20):
         pubs.publish(i)
     spin_until(lambda: sum(recorder._writer.counts.values()) == 40
-               and progress and progress[-1] == max(recorder._newest.values()))
+               and progress and progress[-1] == min(recorder._progress.newest.values()))
     announced = len(progress)
     for _ in range(5):                            # nothing new: no new progress
         executor.spin_once(timeout_sec=0.02)
@@ -269,8 +270,12 @@ def test_progress_is_the_newest_log_time_written(ros_env, tmp_path: Path) -> Non
     recorder.destroy_node()
     pubs.close()
     with AnyReader([tmp_path / 'bag']) as reader:
-        log_times = [t for _c, t, _d in reader.messages()]
-    assert len(log_times) == 40 and progress[-1] == max(log_times)
+        newest, count = {}, 0
+        for connection, t, _data in reader.messages():
+            newest[connection.topic] = max(t, newest.get(connection.topic, t))
+            count += 1
+    assert count == 40 and progress[-1] == min(newest.values())
+    assert progress[-1] < max(newest.values())   # current_command's last came after
 
 
 def test_a_gap_in_the_joint_states_is_said_at_once_and_in_the_summary(ros_env, tmp_path):

@@ -21,6 +21,19 @@ from itertools import chain
 import struct
 from typing import Any, Callable
 
+from orthosis_ntsm.core.topics import CONTROLLER_STATE
+from orthosis_ntsm.core.topics import CURRENT_COMMAND
+from orthosis_ntsm.core.topics import HUMAN_TORQUE
+from orthosis_ntsm.core.topics import JOINT_STATES
+
+PER_STEP_TOPICS = (JOINT_STATES, HUMAN_TORQUE, CURRENT_COMMAND, CONTROLLER_STATE)
+"""
+The topics with one message per lock-step control period, by their last name component.
+
+``reference`` (100 Hz, ahead of the clock), ``/clock`` (repeated after a stall) and
+``/diagnostics`` are not per step, so they do not count in :class:`StepProgress`.
+"""
+
 CLOCK_HISTORY = 20000
 """/clock samples kept for the mapping (20 s at 1 kHz; a batch is far shorter)."""
 
@@ -30,6 +43,56 @@ def leading_time_ns(data: bytes) -> int:
     order = '<' if data[1] == 1 else '>'
     sec, nanosec = struct.unpack_from(order + 'iI', data, 4)
     return sec * 1_000_000_000 + nanosec
+
+
+PROGRESS_IDLE = 5.0
+"""
+Wall seconds after which a per-step topic with no new message stops holding the progress.
+
+A message is logged at the newest /clock received before it, so while a lost /clock sample
+waits for its resend every other topic's messages are logged too early. If the last command
+before the simulator held for the recorder was among them, the progress would never move
+again (the simulator waits for it, and no command comes while it waits). A resend comes
+within Fast DDS' heartbeat period (3 s); a topic still silent after this long is taken as
+caught up.
+"""
+
+
+def is_per_step(topic: str) -> bool:
+    """Return True for a topic of :data:`PER_STEP_TOPICS` in any namespace."""
+    return topic.rsplit('/', 1)[-1] in PER_STEP_TOPICS
+
+
+class StepProgress:
+    """
+    A recorder's progress: the oldest of its per-step topics' newest log times [ns].
+
+    The slowest per-step topic (:data:`PER_STEP_TOPICS`, every leg's) is the progress, so a
+    lock-step simulator pacing on it, and the runner waiting for the last step, wait for
+    every such topic, not only for the one that came first. A topic with no message yet, or
+    none for :data:`PROGRESS_IDLE` wall seconds, does not count; a recorder of none of them
+    reports its newest log time.
+    """
+
+    def __init__(self, idle: float = PROGRESS_IDLE) -> None:
+        """Start with nothing written."""
+        self.idle = idle
+        self.newest: dict[str, int] = {}
+        """Topic -> the log time [ns] of its newest message written."""
+        self._written_at: dict[str, float] = {}
+
+    def wrote(self, topic: str, log_ns: int, wall: float) -> None:
+        """Note the log time [ns] of the newest message of ``topic``, written at ``wall`` [s]."""
+        self.newest[topic] = log_ns
+        self._written_at[topic] = wall
+
+    def at(self, wall: float) -> int | None:
+        """Return the progress [ns] at wall time ``wall`` [s]; None before anything was written."""
+        per_step = [t for topic, t in self.newest.items() if is_per_step(topic)
+                    and wall - self._written_at[topic] < self.idle]
+        if per_step:
+            return min(per_step)
+        return max(self.newest.values(), default=None)
 
 
 def clock_sim_ns(data: bytes) -> int:

@@ -508,7 +508,7 @@ def run(args: argparse.Namespace) -> int:
     manifest = runner_manifest.start_manifest(args, scenario, duration, domain_id)
     _log(f'scenario {scenario.name!r} ({scenario.source}), {args.mode}, {duration:g} s, '
          f'law {args.controller}, {where}, out {args.out}')
-    session = Session(args, specs, env, log_dir, duration, _log)
+    session = Session(args, specs, env, log_dir, duration, _log, scenario.control_period)
     code = session.run(manifest)
     legs = [f'/{legs_namespace(args)}/{leg}' for leg in args.legs] if getattr(
         args, 'legs', None) else ['']

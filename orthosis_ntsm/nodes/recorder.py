@@ -23,9 +23,10 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   inside the messages; the scorer aligns by them.
 - Crash safety: :mod:`orthosis_ntsm.bag.writer`; a steady timer also flushes every
   ``flush_period`` when traffic stops.
-- Progress: every 10 ms, the newest log time written on ``recorder_progress`` when it
-  moved and a reader is matched. A lock-step simulator with ``recorder_lead > 0`` waits on
-  it, so a starved recorder falls behind by at most that much sim time, losing nothing.
+- Progress: every 10 ms, on ``recorder_progress`` when it moved and a reader is matched,
+  the slowest per-step topic's newest log time (:class:`orthosis_ntsm.bag.log_time.StepProgress`).
+  A lock-step simulator with ``recorder_lead > 0`` waits on it, and the runner's end wait,
+  so no per-step topic falls behind by more than that much sim time, losing nothing.
 - SIGINT and SIGTERM (handled by :func:`orthosis_ntsm.ros.node_main.run`) end the spin;
   the bag is then closed completely (summary, footer, metadata.yaml).
 """
@@ -35,6 +36,7 @@ from __future__ import annotations
 import argparse
 from datetime import datetime
 import sys
+import time
 from typing import Any, Callable, Sequence
 
 from orthosis_ntsm.bag.cdr import encode_clock
@@ -42,6 +44,7 @@ from orthosis_ntsm.bag.check import GapCounter
 from orthosis_ntsm.bag.check import REALTIME_MAX_GAP
 from orthosis_ntsm.bag.log_time import clock_sim_ns
 from orthosis_ntsm.bag.log_time import ReceiveClock
+from orthosis_ntsm.bag.log_time import StepProgress
 from orthosis_ntsm.bag.playback import header_stamp_ns
 from orthosis_ntsm.bag.writer import BagWriter
 from orthosis_ntsm.core.command import MESSAGE_TYPES
@@ -87,14 +90,10 @@ class BagRecorder(Node):
         super().__init__(node_name, **kwargs)
         params = param_gate.declare_params(self, RecorderParams)
         self._gate = param_gate.ParameterGate(self, RecorderParams)
-        output = params.output or default_output()
-        storage = params.storage
-        poll = params.poll_period
-        flush = params.flush_period
+        storage, poll, flush = params.storage, params.poll_period, params.flush_period
         self._wanted = [self.resolve_topic_name(name) for name in params.topics]
-        self._writer = BagWriter(output, storage, flush_period=flush,
-                                 fsync=params.fsync,
-                                 compression=params.compression
+        self._writer = BagWriter(params.output or default_output(), storage, flush_period=flush,
+                                 fsync=params.fsync, compression=params.compression
                                  if storage == 'mcap' else 'none')
         self._writer.open()
         self._readers: dict[str, tuple[Any, Callable[[list], None]]] = {}
@@ -108,8 +107,8 @@ class BagRecorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
-        self._newest: dict[str, int] = {}
-        """Topic -> the log time [ns] of its newest message written."""
+        self._progress = StepProgress()
+        """The newest log time of each topic, and the progress (the slowest per-step one)."""
         self._joint_states = self.resolve_topic_name(JOINT_STATES)
         self._gaps = GapCounter(round(REALTIME_MAX_GAP * 1e9))
         """The stretches the joint states' stamps skip (lost or never sent)."""
@@ -180,7 +179,7 @@ class BagRecorder(Node):
                 logs, rows = receive.log_batch(topic, received, rows, clock_now)
             if logs:
                 writer.write_batch(conn, logs, [d for d, _ in rows], [s for _, s in rows])
-                self._newest[topic] = logs[-1]
+                self._progress.wrote(topic, logs[-1], time.monotonic())
             if is_joint_states:
                 for data, _ in rows:
                     self._judge_gap(header_stamp_ns(data))
@@ -201,7 +200,7 @@ class BagRecorder(Node):
         """Write the messages held for the first /clock, once it came (or at ``fallback_ns``)."""
         for topic, log_ns, (data, sent) in self._receive_clock.release(fallback_ns):
             self._writer.write(topic, log_ns, data, sent)
-            self._newest[topic] = log_ns
+            self._progress.wrote(topic, log_ns, time.monotonic())
 
     def _take_clock(self) -> None:
         """Take the /clock messages waiting, so a message is mapped by the clocks before it."""
@@ -222,9 +221,9 @@ class BagRecorder(Node):
         return TickingExecutor(self.take_and_report, context=self.context, pace=BATCH_PERIOD)
 
     def take_and_report(self) -> None:
-        """Take what every reader holds; publish the newest log time, if it moved, to readers."""
+        """Take what every reader holds; publish the progress, if it moved, to readers."""
         self._take_all()
-        progress = max(self._newest.values(), default=None)
+        progress = self._progress.at(time.monotonic())
         if (progress is not None and progress != self._progress_ns
                 and self._progress_pub.get_subscription_count()):   # volatile: none missed
             self._progress_ns = progress

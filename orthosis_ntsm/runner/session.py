@@ -57,14 +57,25 @@ RECORDED_TIMEOUT = 30.0
 Lock-step: the longest wait [s] after the last step for the recorder to report it.
 
 The simulator may run up to its ``recorder_lead`` (80 ms of sim time) ahead of the recorder,
-so the nodes stop only once ``recorder_progress`` has reached the last step. A recorder that
-does not get there in this time is named, and the bag check then says what is missing.
+so the nodes stop only once ``recorder_progress`` (the slowest per-step topic's newest log
+time, :class:`orthosis_ntsm.bag.log_time.StepProgress`) has reached the last step. A
+recorder that does not get there in this time is named, and the bag check then says what is
+missing.
 """
 
 
-def recorded_through(progress_ns: int | None, last_ns: int) -> bool:
-    """Return True once the recorder's progress [ns] has reached the last step's time."""
-    return progress_ns is not None and progress_ns >= last_ns
+def recorded_through(progress_ns: int | None, last_ns: int, period_ns: int = 0) -> bool:
+    """
+    Return True once the recorder's progress [ns] is within ``period_ns`` of the last step.
+
+    A message is logged at the newest /clock the recorder received before it, and a
+    simulator publishes its joint_states (a leg without /clock all its messages) before the
+    /clock of their step, so a per-step topic's last message may be logged one period
+    before the last step. At most that one message is then still on its way: the
+    publishers' flush at the stop (:func:`orthosis_ntsm.ros.node_main.flush_publishers`)
+    waits until the recorder's reader has it, and the recorder's close writes it.
+    """
+    return progress_ns is not None and progress_ns >= last_ns - period_ns
 
 
 ACTIVATE_RETRY = 0.02
@@ -153,13 +164,15 @@ class Session:
     """Processes and the runner node of one run."""
 
     def __init__(self, args: argparse.Namespace, specs: list[NodeSpec], env: dict[str, str],
-                 log_dir: Path, duration: float, log: Callable[[str], None]) -> None:
-        """Keep what the run needs; nothing starts before :meth:`run`."""
+                 log_dir: Path, duration: float, log: Callable[[str], None],
+                 period: float = 0.001) -> None:
+        """Keep what the run needs (``period``: the control period [s]); start nothing."""
         self.args = args
         self.specs = specs
         self.env = env
         self.log_dir = log_dir
         self.duration = duration
+        self.period_ns = round(period * 1e9)
         self.log = log
         self.lockstep = args.mode == 'lockstep'
         self._legs_ns = args.namespace.strip('/') or 'rehab'
@@ -355,7 +368,7 @@ class Session:
 
     def _on_progress(self) -> None:
         if self._recorded is not None and not self._recorded.done() and recorded_through(
-                self.node.progress_ns, self._last_ns):
+                self.node.progress_ns, self._last_ns, self.period_ns):
             self._recorded.set_result(True)
 
     def _wait_recorded(self, executor, timeout: float = RECORDED_TIMEOUT) -> bool:
