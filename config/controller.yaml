@@ -95,6 +95,8 @@
     diagnostics_rate_hz: 5.0
     # FAULT and 0 A on the steady clock when neither a valid joint state nor a tick came for this long (wall time; a dead simulator stops sim time) [s]; (0, 10] s; read at start only
     stall_timeout: 0.03
+    # sim time (use_sim_time) only: clock ticks on /clock; joint_states takes no /clock: the joint_states stamps are the sim time, a tick runs as a state stamped on the next period arrives (lock-step, doc/lockstep.md); one of clock, joint_states; read at start only
+    tick_source: 'clock'
     # wall clock only: the ticks fall at whole multiples of the period plus this (their phase against other nodes); < the period [s]; [0, 1] s
     tick_offset: 0.0
     # wall clock only: the timer fires this early and the tick busy-waits to its time, taking inputs meanwhile (a steadier period for up to this much CPU time per tick); < the period [s]; [0, 0.01] s

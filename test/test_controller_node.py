@@ -362,25 +362,30 @@ def run_lockstep(harness: Harness, order: str, steps: int = 25) -> list[float]:
 @pytest.mark.slow
 def test_lockstep_commands_identical_whatever_the_arrival_order(ros_env):
     # If /clock, joint_states and reference arrive in any order, then the commands of a
-    # lock-step run are bit-identical (doc/lockstep.md, pending-tick rule).
+    # lock-step run are bit-identical (doc/lockstep.md, pending-tick rule); and so are
+    # those of a controller that ticks on the joint_states stamps and takes no /clock.
     runs = {}
     pending = {}
-    for index, order in enumerate(('src', 'csr', 'rcs')):
+    for order in ('src', 'csr', 'rcs', 'sr', 'rs'):
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
         try:
+            source = 'clock' if 'c' in order else 'joint_states'
             harness = Harness(ctx, law='ntsm', autostart=True, filter_cutoff_hz=100.0,
-                              estimate_velocity=True)
+                              estimate_velocity=True, tick_source=source)
             runs[order] = run_lockstep(harness, order)
             pending[order] = harness.controller.loop.counters['pending_ticks']
+            clock_readers = harness.clock_pub.get_subscription_count()
             harness.close()
         finally:
             rclpy.try_shutdown(context=ctx)
+        assert clock_readers == (1 if source == 'clock' else 0), order
     # The first tick comes while the node is inactive (autostart activates it on the first
     # valid state and reference): it is held and runs at activation, the others pend.
     assert pending['src'] == 0 and pending['csr'] == 24 and pending['rcs'] == 24
+    assert pending['sr'] == 24 and pending['rs'] == 0   # the state is the tick
     assert any(u != 0.0 for u in runs['src'])
-    assert runs['src'] == runs['csr'] == runs['rcs']
+    assert runs['src'] == runs['csr'] == runs['rcs'] == runs['sr'] == runs['rs']
 
 
 # -- safety ----------------------------------------------------------------------------

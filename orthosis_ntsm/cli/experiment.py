@@ -346,7 +346,8 @@ def node_params(args: argparse.Namespace, scenario, duration: float,
                 **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else ticks['sim']),
                 **({'ideal_sensing': 'true'} if scenario.encoder.ideal else {})},
         'controller': {**common, 'law': args.controller,
-                       **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
+                       **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT),
+                           'tick_source': 'joint_states'} if sim_time
                           else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT),
                                 # The run is scored from t0: where the controller
                                 # activates itself (the launch file), at once.

@@ -284,6 +284,9 @@ def qos_override_spec(node: str, name: str) -> ParamSpec:
                      choices=QOS_POLICIES[policy], read_only=True)
 
 
+TICK_SOURCES = ('clock', 'joint_states')
+"""The controller's sim-time ticks: from /clock, or from the joint_states stamps."""
+
 CONTROLLER_NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics_rate_hz', 5.0, 'Hz',
               'rate of /diagnostics (steady clock, so it keeps going when sim time stops)',
@@ -292,6 +295,11 @@ CONTROLLER_NODE_PARAMS: tuple[ParamSpec, ...] = (
               'FAULT and 0 A on the steady clock when neither a valid joint state nor a tick '
               'came for this long (wall time; a dead simulator stops sim time)',
               low=0.0, high=10.0, low_open=True, read_only=True),
+    ParamSpec('tick_source', TICK_SOURCES[0], '',
+              'sim time (use_sim_time) only: clock ticks on /clock; joint_states takes '
+              'no /clock: the joint_states stamps are the sim time, a tick runs as a '
+              'state stamped on the next period arrives (lock-step, doc/lockstep.md)',
+              choices=TICK_SOURCES, read_only=True),
 ) + TICK_PARAMS
 """
 Settings of the controller node itself, beside the core's tables.

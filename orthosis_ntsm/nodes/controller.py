@@ -7,9 +7,10 @@ Each tick of a timer on the node's clock (``rate_hz``; sim time works), the core
 :class:`orthosis_ntsm.core.control_loop.ControlLoop` takes the joint state and the reference,
 runs the controller and the :class:`orthosis_ntsm.core.safety.SafetySupervisor`; the node
 publishes ``current_command`` (its ``command_message`` form) and ``controller_state``,
-serialized. Sim time follows the pending-tick rule (:mod:`orthosis_ntsm.core.lockstep`); in
-real time a tick never waits (:mod:`orthosis_ntsm.ros.ticker`). Parameter changes are checked
-by the core and act at the next tick; start-only ones are refused. Watchdogs on the steady
+serialized. Sim time follows the pending-tick rule (:mod:`orthosis_ntsm.core.lockstep`), its
+ticks from /clock or (``tick_source:=joint_states``) the joint_states stamps; in real time a
+tick never waits (:mod:`orthosis_ntsm.ros.ticker`). Parameter changes are checked by the core
+and act at the next tick; start-only ones are refused. Watchdogs on the steady
 clock (:mod:`orthosis_ntsm.ros.controller_watchdogs`) latch FAULT when joint states and ticks
 stop (``state_stalled``) or a second publisher appears on ``current_command``.
 
@@ -65,6 +66,7 @@ from orthosis_ntsm.ros.qos import LOCKSTEP_DATA_QOS
 from orthosis_ntsm.ros.qos import overridable
 from orthosis_ntsm.ros.qos import own
 from orthosis_ntsm.ros.ticker import ClockTicker
+from orthosis_ntsm.ros.ticker import StampTicker
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.lifecycle import LifecycleNode
@@ -114,8 +116,7 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
         self._command_pub = self.create_publisher(
             command_type(self._codec.form), CURRENT_COMMAND, own(output_qos),
             qos_overriding_options=overridable())
-        self._state_pub = self.create_publisher(
-            Float64MultiArray, CONTROLLER_STATE, output_qos)
+        self._state_pub = self.create_publisher(Float64MultiArray, CONTROLLER_STATE, output_qos)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self._state_sub = create_draining_subscription(
             self, JointState, JOINT_STATES, self._on_joint_state, own(DATA_QOS), raw=True,
@@ -123,12 +124,11 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
         self._reference_sub = create_draining_subscription(
             self, JointTrajectory, REFERENCE, self._on_reference, own(DATA_QOS),
             qos_overriding_options=overridable())
-        self._estop_sub = create_draining_subscription(
-            self, Bool, ESTOP, self._on_estop, DATA_QOS)
+        self._estop_sub = create_draining_subscription(self, Bool, ESTOP, self._on_estop, DATA_QOS)
         self.create_service(SetBool, ENABLE_SERVICE, self._on_enable)
-        self._ticker = ClockTicker(self, 1.0 / params.rate_hz, self._on_timer,
-                                   params.tick_offset, params.tick_spin,
-                                   poll=self._take_inputs)
+        ticker = StampTicker if params.tick_source == 'joint_states' else ClockTicker
+        self._ticker = ticker(self, 1.0 / params.rate_hz, self._on_timer, params.tick_offset,
+                              params.tick_spin, poll=self._take_inputs)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._schedule = DiagnosticsSchedule(self._lockstep)
         self._diagnostics_timer = diagnostics_timer(
@@ -188,6 +188,8 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
         self._loop.on_joint_state(*decoded, self._clock_ns(), time.monotonic())
         self._log_events()
         self._try_complete()
+        if isinstance(self._ticker, StampTicker):
+            self._ticker.saw(decoded[-1])   # tick_source joint_states: the state is the tick
 
     def _on_reference(self, msg: JointTrajectory) -> None:
         warning = self._loop.on_reference(msg, self._clock_ns())

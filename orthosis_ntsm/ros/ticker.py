@@ -37,6 +37,7 @@ from rclpy.clock import JumpThreshold
 from rclpy.clock import TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.time import Time
 
 
 def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
@@ -190,15 +191,58 @@ class ClockTicker:
                 self.set_sim_time(bool(parameter.value))
 
     def _on_jump(self, jump: TimeJump) -> None:
-        now_ns = self._node.get_clock().now().nanoseconds
+        if self._reached(self._node.get_clock().now().nanoseconds, jump.delta.nanoseconds < 0):
+            self._callback()
+
+    def _reached(self, now_ns: int, backwards: bool) -> bool:
+        """Sim time: return True when the clock's move to ``now_ns`` reaches a tick."""
         if now_ns <= 0:
-            return  # sim time active, no /clock yet
-        if jump.delta.nanoseconds < 0:
+            return False  # sim time active, no /clock yet
+        if backwards:
             self._next_ns = None
         if self._next_ns is not None and now_ns < self._next_ns:
-            return
+            return False
         if self._next_ns is None or now_ns - self._next_ns >= self._period_ns:
             self._next_ns = now_ns + self._period_ns
         else:
             self._next_ns += self._period_ns
-        self._callback()
+        return True
+
+
+class StampTicker(ClockTicker):
+    """
+    A :class:`ClockTicker` whose sim time is the stamps the node passes to :meth:`saw`.
+
+    For the lock-step controller (``tick_source:=joint_states``): the simulator stamps each
+    joint state with its state time, so the state's stamp is the sim time, and the tick at
+    t runs as the state stamped t arrives, with the rule a /clock tick has (a stamp seen
+    again fires nothing; one that goes back restarts the grid and fires at once). The node
+    then takes no /clock (the delivery saved is one per control period); its ROS clock
+    follows the stamps. On the wall clock it is a ClockTicker.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        """Start as a ClockTicker does (its arguments), with no stamp seen."""
+        self._stamp_ns: int | None = None
+        super().__init__(*args, **kwargs)
+
+    def set_sim_time(self, sim_time: bool) -> None:
+        """Tick on the stamps :meth:`saw` is given (``True``) or on an rclpy timer."""
+        if sim_time == self.sim_time:
+            return
+        self.cancel()
+        self.sim_time = sim_time
+        if sim_time:
+            self._node._time_source.detach_node()   # rclpy's /clock subscription goes
+        else:
+            self._timer = self._wall_timer()
+
+    def saw(self, stamp_ns: int) -> None:
+        """Sim time: the node's clock moves to ``stamp_ns``; tick if that reaches a tick."""
+        if not self.sim_time or stamp_ns == self._stamp_ns:
+            return
+        backwards = self._stamp_ns is not None and stamp_ns < self._stamp_ns
+        self._stamp_ns = stamp_ns
+        self._node.get_clock().set_ros_time_override(Time(nanoseconds=stamp_ns))
+        if self._reached(stamp_ns, backwards):
+            self._callback()

@@ -107,8 +107,8 @@ def expected_links(namespace: str, lockstep: bool,
                             (CONTROLLER_STATE, ctl), (HUMAN_TORQUE, sim)):
         if recorded is None or name in recorded:
             links.append(Link(topic(name), publisher, rec))
-    if lockstep:
-        links += [Link(CLOCK, sim, ctl), Link(CLOCK, sim, traj), Link(CLOCK, sim, rec)]
+    if lockstep:   # the controller ticks on the joint_states stamps (tick_source)
+        links += [Link(CLOCK, sim, traj), Link(CLOCK, sim, rec)]
     return links
 
 
@@ -136,8 +136,8 @@ def legs_links(namespace: str, legs: list[str], lockstep: bool) -> list[Link]:
     """
     Return the links of a run with ``legs``: each leg's loop and one recorder in ``namespace``.
 
-    In lock-step the first leg's simulator publishes /clock to every node and reads the
-    other simulators' joint_states.
+    In lock-step the first leg's simulator publishes /clock to the trajectory publishers and
+    the recorder and reads the other simulators' joint_states.
     """
     ns = '/' + namespace.strip('/')
     rec = f'{ns}/{RECORDER_NODE}'
@@ -152,7 +152,7 @@ def legs_links(namespace: str, legs: list[str], lockstep: bool) -> list[Link]:
                                 (CONTROLLER_STATE, ctl), (HUMAN_TORQUE, sim)):
             links.append(Link(f'{ns}/{leg}/{name}', publisher, rec))
         if lockstep:
-            links += [Link(CLOCK, owner, ctl), Link(CLOCK, owner, traj)]
+            links.append(Link(CLOCK, owner, traj))
             if sim != owner:
                 links.append(Link(f'{ns}/{leg}/{JOINT_STATES}', sim, owner))
     if lockstep:
