@@ -42,6 +42,9 @@ def test_leg_specs_put_each_leg_under_its_namespace_and_one_clock_owner(tmp_path
         for key in ('sim', 'controller', 'trajectory'):
             assert specs[f'{leg}/{key}'][:2] == ['-r', f'__ns:=/rehab/{leg}']
         assert 'recorder_progress:=/rehab/recorder_progress' in specs[f'{leg}/sim']
+        # Several legs: each controller ticks on the shared /clock, not its own stamps.
+        assert 'tick_source:=clock' in specs[f'{leg}/controller']
+        assert 'tick_source:=joint_states' not in specs[f'{leg}/controller']
     assert 'clock_peers:=/rehab/right/joint_states' in specs['left/sim']
     assert 'publish_clock:=false' in specs['right/sim']
     assert not any(arg.startswith('clock_peers') for arg in specs['right/sim'])
@@ -72,6 +75,7 @@ def test_legs_links_wait_for_the_clock_owner_to_read_the_other_leg():
     owner = '/rehab/left/orthosis_sim'
     assert Link('/rehab/right/joint_states', '/rehab/right/orthosis_sim', owner) in links
     assert Link('/clock', owner, '/rehab/right/ntsm_controller') in links
+    assert Link('/clock', owner, '/rehab/right/trajectory_publisher') in links
     assert Link('/clock', owner, '/rehab/bag_recorder') in links
     assert not any(link.topic == '/clock' and link.publisher != owner for link in links)
     assert Link('/rehab/right/current_command', '/rehab/right/ntsm_controller',

@@ -449,11 +449,15 @@ def leg_specs(args: argparse.Namespace, params: dict[str, dict[str, str]]) -> li
     under ``/NS/LEG``; the recorder in ``/NS`` records every leg's topics and the
     simulators pace on its ``recorder_progress``. In lock-step the first leg's simulator
     owns /clock (``clock_peers``: the other legs' joint_states) and the others publish
-    none, so every leg steps exactly as in a single-leg run.
+    none, so every leg steps exactly as in a single-leg run; with more than one leg the
+    controllers tick on that /clock (``tick_source:=clock``), so no leg ticks ahead of the
+    references, which follow it.
     """
     ns = legs_namespace(args)
     legs = list(args.legs)
     check_legs(legs)
+    if args.mode == 'lockstep' and len(legs) > 1:
+        params = {**params, 'controller': {**params['controller'], 'tick_source': 'clock'}}
     single = argparse.Namespace(**{**vars(args), 'namespace': ''})
     base = node_specs(single, None, 0.0, params)
     by_key = {spec.key: spec for spec in base}

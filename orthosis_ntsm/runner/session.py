@@ -136,8 +136,9 @@ def legs_links(namespace: str, legs: list[str], lockstep: bool) -> list[Link]:
     """
     Return the links of a run with ``legs``: each leg's loop and one recorder in ``namespace``.
 
-    In lock-step the first leg's simulator publishes /clock to the trajectory publishers and
-    the recorder and reads the other simulators' joint_states.
+    In lock-step the first leg's simulator publishes /clock to the trajectory publishers, the
+    recorder and (several legs) the controllers, and reads the other simulators'
+    joint_states.
     """
     ns = '/' + namespace.strip('/')
     rec = f'{ns}/{RECORDER_NODE}'
@@ -153,6 +154,8 @@ def legs_links(namespace: str, legs: list[str], lockstep: bool) -> list[Link]:
             links.append(Link(f'{ns}/{leg}/{name}', publisher, rec))
         if lockstep:
             links.append(Link(CLOCK, owner, traj))
+            if len(legs) > 1:   # several legs: the controllers tick on /clock
+                links.append(Link(CLOCK, owner, ctl))
             if sim != owner:
                 links.append(Link(f'{ns}/{leg}/{JOINT_STATES}', sim, owner))
     if lockstep:
