@@ -85,12 +85,12 @@ def test_clock_batch_notes_each_clock_before_logging_it():
     assert batch.clock_batch('/clock', [10, 20, 20, 15], [100, 200, 300, 400]) == expected
 
 
-def step_progress(newest: dict[str, int], wall: float = 0.0) -> int | None:
-    """Return the progress of a recorder that wrote ``newest`` at wall time 0."""
-    progress = StepProgress(idle=5.0)
+def step_progress(newest: dict[str, int]) -> int | None:
+    """Return the progress of a wall-clock recorder that wrote ``newest`` (log times)."""
+    progress = StepProgress(sim_time=False)
     for topic, log_ns in newest.items():
-        progress.wrote(topic, log_ns, 0.0)
-    return progress.at(wall)
+        progress.wrote(topic, log_ns, log_ns)
+    return progress.at()
 
 
 def test_progress_is_the_slowest_per_step_topic():
@@ -114,16 +114,25 @@ def test_progress_is_the_slowest_per_step_topic():
     assert step_progress({'/clock': 9, '/reference': 12}) == 12
 
 
-def test_a_per_step_topic_silent_for_long_stops_holding_the_progress():
-    # Commands logged early (a /clock sample waiting for its resend) and then none, because
-    # the simulator holds for the recorder: after PROGRESS_IDLE that topic no longer counts.
-    progress = StepProgress(idle=5.0)
-    progress.wrote('/current_command', 2_316, 0.0)
-    progress.wrote('/joint_states', 2_397, 4.0)
-    progress.wrote('/human_torque', 2_397, 4.0)
-    assert progress.at(4.9) == 2_316
-    assert progress.at(5.0) == 2_397
-    progress.wrote('/current_command', 2_397, 5.1)   # stepping again: it counts again
-    progress.wrote('/joint_states', 2_398, 5.1)
-    assert progress.at(5.2) == 2_397
-    assert progress.at(11.0) == 2_398                 # all silent: the newest
+def test_on_sim_time_a_topic_is_through_the_clock_sent_before_its_newest_message():
+    # Seen at load 7: a /clock sample lost and resent, the commands meanwhile logged at the
+    # last /clock received (1.353 s) while the rest came with the resend (1.434 s); the
+    # simulator then held for the recorder, and the commands' log time held it for good.
+    # By send time (one host's wall clock) the last command follows the 1.434 s /clock.
+    progress = StepProgress(sim_time=True)
+    progress.clocks([100], [1_353])
+    progress.wrote('/current_command', 1_353, 150)           # sent after /clock 1.354 s
+    progress.wrote('/joint_states', 1_353, 145)
+    assert progress.at() == 1_353                            # /clock 1.354 s not in yet
+    progress.clocks([110, 140], [1_354, 1_434])              # the resend
+    progress.wrote('/joint_states', 1_434, 200)              # the simulator's republish
+    progress.wrote('/controller_state', 1_434, 151)
+    assert progress.time_of('/current_command') == 1_434
+    assert progress.at() == 1_434
+    # A message sent before sim time began (the first joint state goes out before the
+    # first /clock) counts at the first /clock; before any /clock it does not count.
+    early = StepProgress(sim_time=True)
+    early.wrote('/joint_states', 1_000, 5)
+    assert early.time_of('/joint_states') is None and early.at() == 1_000
+    early.clocks([6], [1_000])
+    assert early.at() == 1_000

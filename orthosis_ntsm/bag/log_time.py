@@ -45,19 +45,6 @@ def leading_time_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
-PROGRESS_IDLE = 5.0
-"""
-Wall seconds after which a per-step topic with no new message stops holding the progress.
-
-A message is logged at the newest /clock received before it, so while a lost /clock sample
-waits for its resend every other topic's messages are logged too early. If the last command
-before the simulator held for the recorder was among them, the progress would never move
-again (the simulator waits for it, and no command comes while it waits). A resend comes
-within Fast DDS' heartbeat period (3 s); a topic still silent after this long is taken as
-caught up.
-"""
-
-
 def is_per_step(topic: str) -> bool:
     """Return True for a topic of :data:`PER_STEP_TOPICS` in any namespace."""
     return topic.rsplit('/', 1)[-1] in PER_STEP_TOPICS
@@ -65,31 +52,64 @@ def is_per_step(topic: str) -> bool:
 
 class StepProgress:
     """
-    A recorder's progress: the oldest of its per-step topics' newest log times [ns].
+    A recorder's progress: the slowest of its per-step topics [ns].
 
     The slowest per-step topic (:data:`PER_STEP_TOPICS`, every leg's) is the progress, so a
     lock-step simulator pacing on it, and the runner waiting for the last step, wait for
-    every such topic, not only for the one that came first. A topic with no message yet, or
-    none for :data:`PROGRESS_IDLE` wall seconds, does not count; a recorder of none of them
-    reports its newest log time.
+    every such topic, not only for the one that came first. On sim time a topic's time is
+    the sim time at which its newest message written was sent: the newest /clock *sent*
+    before it (the publishers' ``source_timestamp``, one host's wall clock), not its log
+    time, which maps the *receive* time. While a lost /clock sample waits for its resend,
+    every other topic's messages are logged too early; were the last command before the
+    simulator held for the recorder among them, its log time would hold the progress for
+    good (no command comes while the simulator waits). The send times put it right as soon
+    as the resend is in. On the wall clock a topic's time is its newest log time. A topic
+    with no message yet does not count; a recorder of none of them reports its newest
+    log time.
     """
 
-    def __init__(self, idle: float = PROGRESS_IDLE) -> None:
-        """Start with nothing written."""
-        self.idle = idle
+    def __init__(self, sim_time: bool) -> None:
+        """Start with nothing written; ``sim_time``: map the send times through /clock."""
+        self.sim_time = sim_time
         self.newest: dict[str, int] = {}
         """Topic -> the log time [ns] of its newest message written."""
-        self._written_at: dict[str, float] = {}
+        self._sent: dict[str, int] = {}
+        self._clock_sent: list[int] = []
+        self._clock_sim: list[int] = []
 
-    def wrote(self, topic: str, log_ns: int, wall: float) -> None:
-        """Note the log time [ns] of the newest message of ``topic``, written at ``wall`` [s]."""
+    def clocks(self, sent_ns: list[int | None], sim_ns: list[int]) -> None:
+        """Note /clock messages in order: ``sim_ns[i]`` sent at ``sent_ns[i]`` (wall [ns])."""
+        for sent, sim in zip(sent_ns, sim_ns):
+            if sent is None:
+                continue
+            if self._clock_sent and sent < self._clock_sent[-1]:
+                sent = self._clock_sent[-1]
+            self._clock_sent.append(sent)
+            self._clock_sim.append(sim)
+        if len(self._clock_sent) > 2 * CLOCK_HISTORY:
+            del self._clock_sent[:CLOCK_HISTORY]
+            del self._clock_sim[:CLOCK_HISTORY]
+
+    def wrote(self, topic: str, log_ns: int, sent_ns: int | None) -> None:
+        """Note the newest message of ``topic`` written: its log time and send time [ns]."""
         self.newest[topic] = log_ns
-        self._written_at[topic] = wall
+        if sent_ns is not None:
+            self._sent[topic] = sent_ns
 
-    def at(self, wall: float) -> int | None:
-        """Return the progress [ns] at wall time ``wall`` [s]; None before anything was written."""
-        per_step = [t for topic, t in self.newest.items() if is_per_step(topic)
-                    and wall - self._written_at[topic] < self.idle]
+    def time_of(self, topic: str) -> int | None:
+        """Return the time [ns] ``topic`` is recorded through (None: no /clock sent before)."""
+        sent = self._sent.get(topic)
+        if not self.sim_time or sent is None:
+            return self.newest[topic]
+        index = bisect_right(self._clock_sent, sent)
+        if index:
+            return self._clock_sim[index - 1]
+        return self._clock_sim[0] if self._clock_sim else None   # sent before sim time began
+
+    def at(self) -> int | None:
+        """Return the progress [ns]; None before anything was written."""
+        times = [self.time_of(topic) for topic in self.newest if is_per_step(topic)]
+        per_step = [t for t in times if t is not None]
         if per_step:
             return min(per_step)
         return max(self.newest.values(), default=None)

@@ -9,7 +9,7 @@ CONTROLLER_STATE = 'controller_state'
 HUMAN_TORQUE = 'human_torque'
 CLOCK = '/clock'
 RECORDER_PROGRESS = 'recorder_progress'
-"""rosgraph_msgs/msg/Clock: the slowest per-step topic's newest log time (lock-step pacing)."""
+"""rosgraph_msgs/msg/Clock: how far the recorder's slowest per-step topic is recorded."""
 ESTOP = 'estop'
 """std_msgs/msg/Bool: true latches the controller's e-stop."""
 

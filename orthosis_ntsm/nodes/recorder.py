@@ -19,14 +19,13 @@ The ``bag_recorder`` node: record topics into a crash-safe rosbag2 bag (rosbags)
   node's clock: wall time, or with ``use_sim_time`` the sim time of the newest /clock
   received before it (before any, the node's clock; before sim time starts, the first
   /clock), never going back within a topic (:mod:`orthosis_ntsm.bag.log_time`). The MCAP
-  publish time is the publisher's send time (``source_timestamp``). Header stamps stay
-  inside the messages; the scorer aligns by them.
+  publish time is the publisher's send time (``source_timestamp``). Header stamps stay in
+  the messages; the scorer aligns by them.
 - Crash safety: :mod:`orthosis_ntsm.bag.writer`; a steady timer also flushes every
   ``flush_period`` when traffic stops.
-- Progress: every 10 ms, on ``recorder_progress`` when it moved and a reader is matched,
-  the slowest per-step topic's newest log time (:class:`orthosis_ntsm.bag.log_time.StepProgress`).
-  A lock-step simulator with ``recorder_lead > 0`` waits on it, and the runner's end wait,
-  so no per-step topic falls behind by more than that much sim time, losing nothing.
+- Progress: every 10 ms, on ``recorder_progress`` when it moved and a reader is matched, the
+  slowest per-step topic (:class:`orthosis_ntsm.bag.log_time.StepProgress`), which a lock-step
+  simulator (``recorder_lead > 0``) and the runner's end wait wait on, so none is lost.
 - SIGINT and SIGTERM (handled by :func:`orthosis_ntsm.ros.node_main.run`) end the spin;
   the bag is then closed completely (summary, footer, metadata.yaml).
 """
@@ -36,7 +35,6 @@ from __future__ import annotations
 import argparse
 from datetime import datetime
 import sys
-import time
 from typing import Any, Callable, Sequence
 
 from orthosis_ntsm.bag.cdr import encode_clock
@@ -107,8 +105,7 @@ class BagRecorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush, self._writer.flush, clock=steady)
-        self._progress = StepProgress()
-        """The newest log time of each topic, and the progress (the slowest per-step one)."""
+        self._progress = StepProgress(self._receive_clock.sim_time)   # recorder_progress
         self._joint_states = self.resolve_topic_name(JOINT_STATES)
         self._gaps = GapCounter(round(REALTIME_MAX_GAP * 1e9))
         """The stretches the joint states' stamps skip (lost or never sent)."""
@@ -170,7 +167,9 @@ class BagRecorder(Node):
             rows = [(data, info.get('source_timestamp') or None)   # MCAP publish_time
                     for data, info in batch]
             if is_clock:
-                logs = receive.clock_batch(topic, received, [clock_sim_ns(d) for d, _ in rows])
+                sims = [clock_sim_ns(d) for d, _ in rows]
+                self._progress.clocks([sent for _, sent in rows], sims)
+                logs = receive.clock_batch(topic, received, sims)
                 self._release_held()
             else:
                 if receive.sim_time:   # the clocks received before any message of the batch
@@ -179,7 +178,7 @@ class BagRecorder(Node):
                 logs, rows = receive.log_batch(topic, received, rows, clock_now)
             if logs:
                 writer.write_batch(conn, logs, [d for d, _ in rows], [s for _, s in rows])
-                self._progress.wrote(topic, logs[-1], time.monotonic())
+                self._progress.wrote(topic, logs[-1], rows[-1][1])
             if is_joint_states:
                 for data, _ in rows:
                     self._judge_gap(header_stamp_ns(data))
@@ -194,13 +193,15 @@ class BagRecorder(Node):
     def _on_clock(self, batch: list[tuple[bytes, dict]]) -> None:
         for data, info in batch:
             self._receive_clock.on_clock(info['received_timestamp'], clock_sim_ns(data))
+        self._progress.clocks([info.get('source_timestamp') or None for _, info in batch],
+                              [clock_sim_ns(data) for data, _ in batch])
         self._release_held()
 
     def _release_held(self, fallback_ns: int | None = None) -> None:
         """Write the messages held for the first /clock, once it came (or at ``fallback_ns``)."""
         for topic, log_ns, (data, sent) in self._receive_clock.release(fallback_ns):
             self._writer.write(topic, log_ns, data, sent)
-            self._progress.wrote(topic, log_ns, time.monotonic())
+            self._progress.wrote(topic, log_ns, sent)
 
     def _take_clock(self) -> None:
         """Take the /clock messages waiting, so a message is mapped by the clocks before it."""
@@ -223,7 +224,7 @@ class BagRecorder(Node):
     def take_and_report(self) -> None:
         """Take what every reader holds; publish the progress, if it moved, to readers."""
         self._take_all()
-        progress = self._progress.at(time.monotonic())
+        progress = self._progress.at()
         if (progress is not None and progress != self._progress_ns
                 and self._progress_pub.get_subscription_count()):   # volatile: none missed
             self._progress_ns = progress
