@@ -117,14 +117,16 @@ It takes /clock in 10 ms batches of wall time, in which a run at 2-3x real time 
 setpoints are those of a run without the lead, so the numbers do not change.
 """
 
-RECORDER_LEAD = 0.08
+RECORDER_LEAD = 0.25
 """
 Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
 
 The lock-step loop's writers keep the last 1000 samples (ros.qos.LOCKSTEP_DEPTH); a recorder
 that falls further behind loses the oldest. The simulator holds a command while it is more
-than 80 ms of sim time ahead of the recorder's ``recorder_progress``: eight of the
-recorder's 10 ms batches, well inside that depth.
+than 250 ms of sim time ahead of the recorder's ``recorder_progress`` (its slowest per-step
+topic): a quarter of that depth. At 2-3x real time a 10 ms batch of the recorder is 20-30 ms
+of sim time, and its progress reaches the simulator a batch or two later; with 80 ms the
+simulator held for it 10-40 times in 10 s, with 250 ms 0-3 times (bench_lockstep.py).
 """
 
 DEFAULT_RT_PRIORITY = 50

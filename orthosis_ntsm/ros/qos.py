@@ -19,7 +19,7 @@ controller_state, human_torque and /clock (publisher side).
 Reliable keep-last is only as reliable as the writer's history: a reader that falls more
 than ``depth`` messages behind in receiving them loses the oldest ones. The recorder keeps
 1000 in its own readers, so its executor may lag a second; in lock-step the simulator keeps
-it within ``recorder_lead`` (80 ms, below this depth). A deeper writer history costs: with
+it within ``recorder_lead`` (0.25 s, below LOCKSTEP_DEPTH). A deeper writer history costs: with
 1000 a writer spent milliseconds about once a second on it (its receive thread busy on an
 ACKNACK) and the controller's ticks clustered late at that phase. Best-effort (sensor-data)
 QoS would be wrong for a command, and transient-local would hand a late joiner a stale one.
@@ -32,10 +32,11 @@ LOCKSTEP_DATA_QOS = QoSProfile(depth=LOCKSTEP_DEPTH, reliability=ReliabilityPoli
 """
 DATA_QOS with a writer history of 1000, for the publishers of a lock-step loop.
 
-In lock-step the recorder's progress is its newest message on any topic; another topic's
-messages may still be on their way, and with 100 a starved recorder lost ten samples of
-controller_state in a 3 s run on a loaded machine. The cost measured above is a real-time
-one; lock-step has no deadline.
+The simulator paces on the recorder's slowest per-step topic, up to ``recorder_lead`` (the
+runner's 0.25 s) ahead, and the recorder takes in 10 ms batches: 1000 covers both. (When
+the progress was the newest message on any topic, with 100 a starved recorder lost ten
+samples of controller_state in a 3 s run.) The cost measured above is a real-time one;
+lock-step has no deadline.
 """
 
 PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
