@@ -136,9 +136,9 @@ SCHED_FIFO priority of the control loop's nodes (ros2_control's default for its 
 Real time, the simulator and the controller: at normal scheduling their ticks wait behind
 every other process (several times more ticks > 5 ms late, latency p99 above 2 ms).
 Lock-step, also the trajectory (its setpoints must stay ahead of the ticks): a period is a
-chain of wake-ups (command -> simulator -> joint_states -> controller -> command), each
-of which would otherwise wait its
-turn behind the recorder. The recorder runs RECORDER_RT_BELOW under them, and in lock-step
+chain of wake-ups (command -> simulator -> joint_states -> controller -> command), each of
+which would otherwise wait its turn behind the recorder. The recorder runs
+RECORDER_RT_BELOW under them, and in lock-step
 the simulator paces itself by the recorder's progress (RECORDER_LEAD), so the loop cannot
 starve it.
 """
