@@ -6,6 +6,7 @@ import struct
 
 from orthosis_ntsm.bag.log_time import clock_sim_ns
 from orthosis_ntsm.bag.log_time import ReceiveClock
+from orthosis_ntsm.bag.log_time import StepProgress
 
 
 def test_wall_clock_logs_each_receive_time_never_going_back():
@@ -82,3 +83,56 @@ def test_clock_batch_notes_each_clock_before_logging_it():
         one.on_clock(received, sim)
         expected.append(one.log_ns('/clock', received))
     assert batch.clock_batch('/clock', [10, 20, 20, 15], [100, 200, 300, 400]) == expected
+
+
+def step_progress(newest: dict[str, int]) -> int | None:
+    """Return the progress of a wall-clock recorder that wrote ``newest`` (log times)."""
+    progress = StepProgress(sim_time=False)
+    for topic, log_ns in newest.items():
+        progress.wrote(topic, log_ns, log_ns)
+    return progress.at()
+
+
+def test_progress_is_the_slowest_per_step_topic():
+    # The flake this fixes: progress was the newest log time on ANY topic, so the runner
+    # stopped the publishers while 418 current_command and human_torque messages were still
+    # on their way to a starved recorder. The slowest per-step topic counts; the reference
+    # (ahead of the clock), /clock and /diagnostics do not.
+    newest = {'/joint_states': 2_000, '/clock': 2_000, '/human_torque': 1_582,
+              '/current_command': 1_590, '/controller_state': 1_600, '/reference': 2_100,
+              '/diagnostics': 2_000}
+    assert step_progress(newest) == 1_582
+    assert step_progress({**newest, '/human_torque': 2_000}) == 1_590
+    # Every leg's per-step topics count, by their last name component.
+    legs = {'/rehab/left/joint_states': 5, '/rehab/right/joint_states': 3,
+            '/rehab/left/current_command': 5, '/rehab/right/current_command': 4, '/clock': 5}
+    assert step_progress(legs) == 3
+    # A topic with no message yet does not hold it; none at all: nothing to report.
+    assert step_progress({'/joint_states': 7, '/clock': 9}) == 7
+    assert step_progress({}) is None
+    # A recorder of none of the per-step topics reports its newest log time.
+    assert step_progress({'/clock': 9, '/reference': 12}) == 12
+
+
+def test_on_sim_time_a_topic_is_through_the_clock_sent_before_its_newest_message():
+    # Seen at load 7: a /clock sample lost and resent, the commands meanwhile logged at the
+    # last /clock received (1.353 s) while the rest came with the resend (1.434 s); the
+    # simulator then held for the recorder, and the commands' log time held it for good.
+    # By send time (one host's wall clock) the last command follows the 1.434 s /clock.
+    progress = StepProgress(sim_time=True)
+    progress.clocks([100], [1_353])
+    progress.wrote('/current_command', 1_353, 150)           # sent after /clock 1.354 s
+    progress.wrote('/joint_states', 1_353, 145)
+    assert progress.at() == 1_353                            # /clock 1.354 s not in yet
+    progress.clocks([110, 140], [1_354, 1_434])              # the resend
+    progress.wrote('/joint_states', 1_434, 200)              # the simulator's republish
+    progress.wrote('/controller_state', 1_434, 151)
+    assert progress.time_of('/current_command') == 1_434
+    assert progress.at() == 1_434
+    # A message sent before sim time began (the first joint state goes out before the
+    # first /clock) counts at the first /clock; before any /clock it does not count.
+    early = StepProgress(sim_time=True)
+    early.wrote('/joint_states', 1_000, 5)
+    assert early.time_of('/joint_states') is None and early.at() == 1_000
+    early.clocks([6], [1_000])
+    assert early.at() == 1_000

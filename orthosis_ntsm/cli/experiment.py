@@ -117,14 +117,16 @@ It takes /clock in 10 ms batches of wall time, in which a run at 2-3x real time 
 setpoints are those of a run without the lead, so the numbers do not change.
 """
 
-RECORDER_LEAD = 0.08
+RECORDER_LEAD = 0.25
 """
 Lock-step: the simulator's ``recorder_lead`` [s], so the recorder never loses a message.
 
 The lock-step loop's writers keep the last 1000 samples (ros.qos.LOCKSTEP_DEPTH); a recorder
 that falls further behind loses the oldest. The simulator holds a command while it is more
-than 80 ms of sim time ahead of the recorder's ``recorder_progress``: eight of the
-recorder's 10 ms batches, well inside that depth.
+than 250 ms of sim time ahead of the recorder's ``recorder_progress`` (its slowest per-step
+topic): a quarter of that depth. At 2-3x real time a 10 ms batch of the recorder is 20-30 ms
+of sim time, and its progress reaches the simulator a batch or two later; with 80 ms the
+simulator held for it 10-40 times in 10 s, with 250 ms 0-3 times (bench_lockstep.py).
 """
 
 DEFAULT_RT_PRIORITY = 50
@@ -136,10 +138,11 @@ process (several times more ticks > 5 ms late, latency p99 above 2 ms). The traj
 publisher too: in real time the controller faults on a reference older than 100 ms
 (``reference_timeout``), and at normal scheduling beside two CPU hogs it was starved that
 long in 2 of 4 runs of 30 s (``bench/bench_recipe.py --via runner --hogs 2``); in lock-step
-a period is a chain of wake-ups (command -> simulator -> joint_states and /clock ->
-controller -> command), each of which would otherwise wait its turn behind the recorder.
-The recorder runs RECORDER_RT_BELOW under them, and in lock-step the simulator paces itself
-by the recorder's progress (RECORDER_LEAD), so the loop cannot starve it.
+its setpoints must stay ahead of the ticks, and a period is a chain of wake-ups (command ->
+simulator -> joint_states -> controller -> command), each of which would otherwise wait its
+turn behind the recorder. The recorder runs RECORDER_RT_BELOW under them, and in lock-step
+the simulator paces itself by the recorder's progress (RECORDER_LEAD), so the loop cannot
+starve it.
 """
 
 RECORDER_RT_BELOW = 10
@@ -348,7 +351,8 @@ def node_params(args: argparse.Namespace, scenario, duration: float,
                 **({'recorder_lead': repr(RECORDER_LEAD)} if sim_time else ticks['sim']),
                 **({'ideal_sensing': 'true'} if scenario.encoder.ideal else {})},
         'controller': {**common, 'law': args.controller,
-                       **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT)} if sim_time
+                       **({'stall_timeout': repr(CONTROLLER_STALL_TIMEOUT),
+                           'tick_source': 'joint_states'} if sim_time
                           else {'state_timeout': repr(CONTROLLER_STATE_TIMEOUT),
                                 # The run is scored from t0: where the controller
                                 # activates itself (the launch file), at once.
@@ -450,11 +454,15 @@ def leg_specs(args: argparse.Namespace, params: dict[str, dict[str, str]]) -> li
     under ``/NS/LEG``; the recorder in ``/NS`` records every leg's topics and the
     simulators pace on its ``recorder_progress``. In lock-step the first leg's simulator
     owns /clock (``clock_peers``: the other legs' joint_states) and the others publish
-    none, so every leg steps exactly as in a single-leg run.
+    none, so every leg steps exactly as in a single-leg run; with more than one leg the
+    controllers tick on that /clock (``tick_source:=clock``), so no leg ticks ahead of the
+    references, which follow it.
     """
     ns = legs_namespace(args)
     legs = list(args.legs)
     check_legs(legs)
+    if args.mode == 'lockstep' and len(legs) > 1:
+        params = {**params, 'controller': {**params['controller'], 'tick_source': 'clock'}}
     single = argparse.Namespace(**{**vars(args), 'namespace': ''})
     base = node_specs(single, None, 0.0, params)
     by_key = {spec.key: spec for spec in base}
@@ -510,7 +518,7 @@ def run(args: argparse.Namespace) -> int:
     manifest = runner_manifest.start_manifest(args, scenario, duration, domain_id)
     _log(f'scenario {scenario.name!r} ({scenario.source}), {args.mode}, {duration:g} s, '
          f'law {args.controller}, {where}, out {args.out}')
-    session = Session(args, specs, env, log_dir, duration, _log)
+    session = Session(args, specs, env, log_dir, duration, _log, scenario.control_period)
     code = session.run(manifest)
     legs = [f'/{legs_namespace(args)}/{leg}' for leg in args.legs] if getattr(
         args, 'legs', None) else ['']
