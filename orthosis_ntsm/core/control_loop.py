@@ -12,9 +12,8 @@ wall as ``time.monotonic()`` seconds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 from orthosis_ntsm.core.controller_state import state_row
 from orthosis_ntsm.core.controllers import Controller
@@ -71,8 +70,7 @@ def overdue_line(t_ns: int) -> str:
             'joint_states/reference; completing it with the data at hand')
 
 
-@dataclass(frozen=True)
-class Tick:
+class Tick(NamedTuple):
     """One completed tick: the command to publish and what controller_state reports."""
 
     u: float

@@ -4,9 +4,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import numpy as np
 from orthosis_ntsm.core.limits import CurrentLimit
@@ -16,9 +15,8 @@ from orthosis_ntsm.core.params import validated
 NAN = float('nan')
 
 
-@dataclass(frozen=True)
-class LawOutput:
-    """One control step: the command and the internals that produced it."""
+class LawOutput(NamedTuple):
+    """One control step: the command and the internals that produced it (a tuple: cheap)."""
 
     u: float
     """Command sent [A], after the current limit."""
@@ -101,7 +99,10 @@ class NtsmLaw:
     def update(self, theta: float, theta_dot: float, theta_d: float, theta_d_dot: float,
                theta_d_ddot: float, dt: float) -> LawOutput:
         """Return the command for one step, eq. (25) with sgn replaced by eq. (46)."""
-        if not inputs_valid(dt, theta, theta_dot, theta_d, theta_d_dot, theta_d_ddot):
+        isfinite = math.isfinite
+        if not (isfinite(theta) and isfinite(theta_dot) and isfinite(theta_d)
+                and isfinite(theta_d_dot) and isfinite(theta_d_ddot) and isfinite(dt)
+                and dt >= 0.0):
             return INVALID
         e = theta_d - theta
         e_dot = theta_d_dot - theta_dot

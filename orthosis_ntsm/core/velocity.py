@@ -101,7 +101,10 @@ class _StateEstimator:
     def update(self, theta, current=0.0, dt: float | None = None):
         """Return the velocity estimate [rad/s] after the angle ``theta``."""
         dt = self.dt if dt is None else dt
-        finite, forward = _usable(theta, dt)
+        if theta.__class__ is float:   # the node's case: no numpy call per tick
+            finite, forward = math.isfinite(theta), math.isfinite(dt) and dt > 0.0
+        else:
+            finite, forward = _usable(theta, dt)
         if not finite:
             return math.nan
         if self._x is None:
