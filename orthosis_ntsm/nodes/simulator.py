@@ -45,6 +45,7 @@ from orthosis_ntsm.ros.diagnostics import diagnostics_timer
 from orthosis_ntsm.ros.diagnostics import log_lines
 from orthosis_ntsm.ros.diagnostics import status_array
 from orthosis_ntsm.ros.drain import create_draining_subscription
+from orthosis_ntsm.ros.drain import drain
 from orthosis_ntsm.ros.interfaces import command_type
 from orthosis_ntsm.ros.sim_lifecycle import SimLifecycle
 from orthosis_sim.scenario import load_scenario
@@ -225,7 +226,8 @@ class OrthosisSim(SimLifecycle, LifecycleNode):
     # -- real time -----------------------------------------------------------------------
 
     def _on_tick(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        drain(self._command_sub, self._on_command)   # delivered, not yet dispatched
+        now_ns = time.time_ns()
         current, changed = self._hold.applied(time.monotonic())
         current = 0.0 if self.command_source.conflict else current
         self._log(hold_note(self._hold, changed))

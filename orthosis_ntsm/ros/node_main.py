@@ -33,6 +33,7 @@ from orthosis_ntsm.ros.env import node_profile
 from orthosis_ntsm.ros.env import request_cpu_affinity
 from orthosis_ntsm.ros.env import request_rt_priority
 from orthosis_ntsm.ros.env import stop_with_parent
+from orthosis_ntsm.ros.ticker import TickDriver
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
@@ -166,10 +167,14 @@ def spin(node: Node, make_executor: Callable[[Node], Executor] = events_executor
     stop = StopRequest() if stop is None else stop
     executor = make_executor(node)
     executor.add_node(node)
+    # The node's wall-clock ticks run from this loop, not from rclpy timers (ros.ticker).
+    driver = TickDriver.of(node)
+    driver.start()
     try:
         while node.context.ok() and not stop and getattr(node, 'exit_code', None) is None:
-            executor.spin_until_future_complete(Future(), timeout_sec=SPIN_TIMEOUT)
+            driver.turn(executor, SPIN_TIMEOUT)
     finally:
+        driver.stop()
         # Detach first: a node still attached to an EventsExecutor stays "in use", and
         # destroy_node() then waits for it, spinning at 100 % CPU.
         executor.remove_node(node)

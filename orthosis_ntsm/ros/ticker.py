@@ -25,6 +25,14 @@ so the tick finds them handled, and busy-waits the rest. The EventsExecutor's ti
 sleep of a SCHED_FIFO thread has no timer slack and ends within tens of microseconds, so
 the tick lands near its time for about FINAL_SPIN_NS x rate of a core, not ``spin`` x rate
 (doc/realtime.md has the figures).
+
+Under :func:`orthosis_ntsm.ros.node_main.spin` the wall-clock ticks are driven instead
+(:class:`TickDriver`): the spin loop sleeps until the next grid time itself and runs the
+tick, and lets the executor serve the node's other callbacks (services, timers, messages
+not taken by a tick) once every SERVE_PERIOD_NS, in the gap before a tick. An rclpy timer
+at 1 kHz costs the EventsExecutor a timer thread and two events per period (about 7 % of a
+core, bench/bench_cpu.py), and fires about 150 us late; a SCHED_FIFO thread's own sleep
+lands within tens of microseconds, as the bare loop does.
 """
 
 from __future__ import annotations
@@ -33,10 +41,13 @@ import time
 from typing import Callable
 
 from orthosis_ntsm.core.params import check_tick_timing
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import JumpThreshold
 from rclpy.clock import TimeJump
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
+from rclpy.task import Future
 
 
 def grid_at_or_before(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
@@ -51,6 +62,89 @@ def grid_after(t_ns: int, period_ns: int, offset_ns: int = 0) -> int:
 
 FINAL_SPIN_NS = 50_000
 """A tick that wakes early sleeps until this long before its grid time, then busy-waits [ns]."""
+
+SERVE_PERIOD_NS = 5_000_000
+"""Driven ticks: the executor serves the node's other callbacks at least this often [ns]."""
+
+SERVE_MARGIN_NS = 400_000
+"""Driven ticks: the executor's turn ends this long before the next tick's wake-up [ns]."""
+
+
+class TickDriver:
+    """
+    The wall-clock ticks of one node's ClockTickers, run by its spin loop (module docstring).
+
+    Until :meth:`start` (and after :meth:`stop`) every ticker runs on an rclpy timer, so a
+    node spun by any other executor loop (the tests) ticks as before.
+    """
+
+    def __init__(self) -> None:
+        """Drive nothing yet."""
+        self.tickers: list[ClockTicker] = []
+        self.driving = False
+        self._wake: Future | None = None
+        self._serve_ns = 0
+
+    @staticmethod
+    def of(node: Node) -> TickDriver:
+        """Return ``node``'s driver (made at its first use)."""
+        driver = getattr(node, '_orthosis_tick_driver', None)
+        if driver is None:
+            driver = TickDriver()
+            node._orthosis_tick_driver = driver
+        return driver
+
+    def wake_future(self) -> Future:
+        """Return a future completed when the driven tickers change (the spin returns)."""
+        if self._wake is None or self._wake.done():
+            self._wake = Future()
+        return self._wake
+
+    def changed(self) -> None:
+        """Note that a ticker was added, removed or retimed."""
+        if self._wake is not None and not self._wake.done():
+            self._wake.set_result(None)
+
+    def start(self) -> None:
+        """Drive the wall-clock ticks from the spin loop (:meth:`turn`)."""
+        self.driving = True
+        for ticker in list(self.tickers):
+            ticker._drive()
+
+    def stop(self) -> None:
+        """Hand the ticks back to rclpy timers (none if the context has ended)."""
+        self.driving = False
+        for ticker in list(self.tickers):
+            try:
+                ticker._undrive()
+            except (RCLError, InvalidHandle, RuntimeError):
+                ticker.driven = False
+
+    def turn(self, executor, timeout: float) -> None:
+        """
+        One turn of the spin loop: serve the executor, or sleep to the next tick and run it.
+
+        Without a driven ticker the executor spins for ``timeout`` [s] (or until one comes).
+        """
+        driven = [ticker for ticker in self.tickers if ticker.driven]
+        if not driven:
+            executor.spin_until_future_complete(self.wake_future(), timeout_sec=timeout)
+            return
+        ticker = min(driven, key=ClockTicker.wake_ns)
+        wake = ticker.wake_ns()
+        now = time.time_ns()
+        if now >= self._serve_ns:
+            window = wake - now - SERVE_MARGIN_NS
+            late = now - self._serve_ns > SERVE_PERIOD_NS   # ticks too dense for a gap
+            if window > 0 or late:
+                self._serve_ns = now + SERVE_PERIOD_NS
+                executor.spin_until_future_complete(
+                    self.wake_future(), timeout_sec=min(max(window, 0) / 1e9, timeout))
+                return
+        rest = wake - time.time_ns()
+        if rest > 0:
+            time.sleep(rest / 1e9)
+        ticker._on_driven()
 
 
 class ClockTicker:
@@ -75,6 +169,9 @@ class ClockTicker:
         self._next_ns: int | None = None
         self._timer = None
         self._jump = None
+        self._driver = TickDriver.of(node)
+        self.driven = False
+        """True while the node's spin loop runs the wall-clock ticks (TickDriver)."""
         self.due_ns: int | None = None
         """On the wall clock, the grid time [ns] of the tick being run (or the last one)."""
         self.early_wakeups = 0
@@ -106,9 +203,9 @@ class ClockTicker:
         self._period = period
         self._period_ns, self._offset_ns, self._spin_ns = timing
         self._next_ns = None
-        if self._timer is not None:
+        if self._timer is not None or self.driven:
             self._destroy_timer()
-            self._timer = self._wall_timer()
+            self._start_wall()
 
     # -- wall clock ----------------------------------------------------------------------
 
@@ -117,7 +214,55 @@ class ClockTicker:
         if self._timer is not None:
             self._node.destroy_timer(self._timer)
             self._timer = None
+        if self in self._driver.tickers:
+            self._driver.tickers.remove(self)
+            self.driven = False
+            self._driver.changed()
         self.due_ns = None
+
+    def _start_wall(self) -> None:
+        """Start the wall-clock ticks: driven by the spin loop if it drives, else a timer."""
+        self._driver.tickers.append(self)
+        if self._driver.driving:
+            self.driven = True
+            self._driver.changed()
+        else:
+            self._timer = self._wall_timer()
+
+    def _drive(self) -> None:
+        """The spin loop drives the ticks from now on: the rclpy timer goes (grid kept)."""
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+            self.driven = True
+
+    def _undrive(self) -> None:
+        """Back to an rclpy timer (the spin loop ended)."""
+        if self.driven:
+            self.driven = False
+            self._timer = self._wall_timer()
+
+    def wake_ns(self) -> int:
+        """Return when a driven tick wakes next [ns]: ``spin`` before its grid time."""
+        due = self.due_ns
+        if due is None:
+            due = grid_after(time.time_ns() + self._spin_ns, self._period_ns, self._offset_ns)
+            self.due_ns = due - self._period_ns   # the grid this tick starts from
+        return due + self._period_ns - self._spin_ns
+
+    def _on_driven(self) -> None:
+        # The next grid time after the last one run, or, after a pause of more than a
+        # period, the latest one now due: one tick, never two for one grid time.
+        now = time.time_ns()
+        due = max(self.due_ns + self._period_ns,
+                  grid_at_or_before(now + self._spin_ns, self._period_ns, self._offset_ns))
+        self.due_ns = due
+        if self._spin_ns:
+            self._spin_until(due)
+        else:
+            while time.time_ns() < due:   # the sleep ends on the monotonic clock
+                pass
+        self._callback()
 
     def _wall_timer(self):
         """
@@ -174,7 +319,7 @@ class ClockTicker:
             self._jump = self._node.get_clock().create_jump_callback(
                 threshold, post_callback=self._on_jump)
         else:
-            self._timer = self._wall_timer()
+            self._start_wall()
 
     def cancel(self) -> None:
         """Stop ticking."""
