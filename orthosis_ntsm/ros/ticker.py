@@ -230,7 +230,7 @@ class ClockTicker:
             self._timer = self._wall_timer()
 
     def _drive(self) -> None:
-        """The spin loop drives the ticks from now on: the rclpy timer goes (grid kept)."""
+        """Let the spin loop drive the ticks from now on: the rclpy timer goes (grid kept)."""
         if self._timer is not None:
             self._node.destroy_timer(self._timer)
             self._timer = None
