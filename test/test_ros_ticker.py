@@ -206,3 +206,37 @@ def test_a_second_wake_up_in_one_period_runs_no_second_tick(rclpy_context):
         assert len(wall.ticks) == 1 and wall.ticker.early_wakeups == 1
     finally:
         wall.close()
+
+
+def test_under_the_node_spin_loop_the_ticks_are_driven_on_the_grid_and_callbacks_still_run(
+        rclpy_context):
+    # node_main.spin runs the wall-clock ticks itself (TickDriver: its own sleep, no rclpy
+    # timer) and lets the executor serve the node's other callbacks between ticks.
+    from orthosis_ntsm.ros.node_main import spin
+    from orthosis_ntsm.ros.node_main import StopRequest
+    wall = WallTicks(rclpy_context, offset=3e-4, spin=0.0)
+    wall.executor.remove_node(wall.node)
+    wall.executor.shutdown()
+    served: list[int] = []
+    wall.node.create_timer(0.005, lambda: served.append(time.time_ns()))
+    stop = StopRequest()
+    driven: list[bool] = []
+
+    def on_tick() -> None:
+        wall._on_tick()
+        driven.append(wall.ticker.driven and wall.ticker._timer is None)
+        if len(wall.ticks) == 150:
+            wall.ticker.set_timing(1e-3, 7e-4, 0.0)   # a new grid from the next tick
+        if len(wall.ticks) == 300:
+            stop.signal = 15
+    wall.ticker._callback = on_tick
+    try:
+        spin(wall.node, lambda node: EventsExecutor(context=node.context), stop)
+        ticks = np.array(wall.ticks, dtype=np.int64)
+        assert all(driven) and not wall.ticker.driven
+        assert_on_the_grid(ticks[:150, 1], 300_000)
+        assert_on_the_grid(ticks[152:, 1], 700_000)
+        assert np.all(ticks[:, 0] >= ticks[:, 1])
+        assert len(served) >= 20   # about 60 in 0.3 s
+    finally:
+        wall.node.destroy_node()
