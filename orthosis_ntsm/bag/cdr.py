@@ -383,14 +383,19 @@ class JointStateDecoder:
 
     def decode(self, data: bytes):
         """Return (names, position, velocity, effort, stamp_ns) of one message, or None."""
-        if len(data) != self._size or any(data[start:end] != raw
-                                          for start, end, raw in self._checks):
-            if not self._learn(data):
-                return None
+        known = len(data) == self._size
+        if known:
+            for start, end, raw in self._checks:
+                if data[start:end] != raw:
+                    known = False
+                    break
+        if not known and not self._learn(data):
+            return None
         sec, nanosec = _TIME.unpack_from(data, self._stamp)
-        position, velocity, effort = (layout.unpack_from(data, offset)
-                                      for offset, layout in self._arrays)
-        return self._names, position, velocity, effort, sec * 1_000_000_000 + nanosec
+        (p_offset, p_layout), (v_offset, v_layout), (e_offset, e_layout) = self._arrays
+        return (self._names, p_layout.unpack_from(data, p_offset),
+                v_layout.unpack_from(data, v_offset), e_layout.unpack_from(data, e_offset),
+                sec * 1_000_000_000 + nanosec)
 
 
 def decode_float64(data: bytes) -> float:

@@ -331,6 +331,8 @@ class ControlLoop:
         ``LOG_BURST`` lines a second and one status per ``DIAGNOSTICS_INTERVAL`` on events
         (core.throttle), so the callbacks stay short and the next tick's 0 A goes out.
         """
+        if not self.supervisor.events_pending:   # the outlet has nothing to say then
+            return [], False
         events = []
         while (event := self.supervisor.pop_event()) is not None:
             events.append(event)

@@ -491,6 +491,11 @@ class SafetySupervisor:
         values += [(f'rejected.{reason}', str(n)) for reason, n in self._rejections.items()]
         return Diagnostics(level, message, values)
 
+    @property
+    def events_pending(self) -> bool:
+        """Return True while state changes wait to be popped (:meth:`pop_event`)."""
+        return bool(self._events)
+
     def pop_event(self) -> SafetyEvent | None:
         """Return the oldest state change not yet logged, or None."""
         return self._events.pop(0) if self._events else None

@@ -187,7 +187,8 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
                        time_ns(msg.header.stamp))
         self._loop.on_joint_state(*decoded, self._clock_ns(), time.monotonic())
         self._log_events()
-        self._try_complete()
+        if self._lockstep:   # only lock-step has pending ticks
+            self._try_complete()
 
     def _on_reference(self, msg: JointTrajectory) -> None:
         warning = self._loop.on_reference(msg, self._clock_ns())
@@ -278,7 +279,8 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
     def _log_events(self) -> None:
         """Log the new safety events and publish the diagnostics, both rate-limited."""
         lines, send = self._loop.take_events(time.monotonic())
-        log_lines(self.get_logger(), lines)
+        if lines:
+            log_lines(self.get_logger(), lines)
         if self.supervisor.active and not self._active:
             self.trigger_activate()     # autostart: the supervisor enabled itself
         if send:

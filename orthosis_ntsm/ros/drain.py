@@ -32,9 +32,10 @@ def drain(subscription: Subscription, callback: Callable[..., None],
     """
     count = 0
     try:
-        with subscription.handle:
-            while (taken := subscription.handle.take_message(
-                    subscription.msg_type, subscription.raw)) is not None:
+        handle = subscription.handle
+        with handle:
+            take, msg_type, raw = handle.take_message, subscription.msg_type, subscription.raw
+            while (taken := take(msg_type, raw)) is not None:
                 if with_info:
                     callback(taken[0], taken[1])
                 else:
