@@ -208,13 +208,15 @@ def test_a_second_wake_up_in_one_period_runs_no_second_tick(rclpy_context):
         wall.close()
 
 
+@pytest.mark.parametrize('spin', [0.0, 4e-4])
 def test_under_the_node_spin_loop_the_ticks_are_driven_on_the_grid_and_callbacks_still_run(
-        rclpy_context):
+        rclpy_context, spin):
     # node_main.spin runs the wall-clock ticks itself (TickDriver: its own sleep, no rclpy
-    # timer) and lets the executor serve the node's other callbacks between ticks.
-    from orthosis_ntsm.ros.node_main import spin
+    # timer) and lets the executor serve the node's other callbacks between ticks; with
+    # spin a tick wakes early, takes its inputs (poll) and sleeps again until its time.
+    from orthosis_ntsm.ros.node_main import spin as spin_node
     from orthosis_ntsm.ros.node_main import StopRequest
-    wall = WallTicks(rclpy_context, offset=3e-4, spin=0.0)
+    wall = WallTicks(rclpy_context, offset=3e-4, spin=spin)
     wall.executor.remove_node(wall.node)
     wall.executor.shutdown()
     served: list[int] = []
@@ -226,13 +228,14 @@ def test_under_the_node_spin_loop_the_ticks_are_driven_on_the_grid_and_callbacks
         wall._on_tick()
         driven.append(wall.ticker.driven and wall.ticker._timer is None)
         if len(wall.ticks) == 150:
-            wall.ticker.set_timing(1e-3, 7e-4, 0.0)   # a new grid from the next tick
+            wall.ticker.set_timing(1e-3, 7e-4, spin)   # a new grid from the next tick
         if len(wall.ticks) == 300:
             stop.signal = 15
     wall.ticker._callback = on_tick
     try:
-        spin(wall.node, lambda node: EventsExecutor(context=node.context), stop)
+        spin_node(wall.node, lambda node: EventsExecutor(context=node.context), stop)
         ticks = np.array(wall.ticks, dtype=np.int64)
+        assert wall.polls == (len(wall.ticks) if spin else 0)
         assert all(driven) and not wall.ticker.driven
         assert_on_the_grid(ticks[:150, 1], 300_000)
         assert_on_the_grid(ticks[152:, 1], 700_000)

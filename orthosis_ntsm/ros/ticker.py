@@ -26,13 +26,15 @@ sleep of a SCHED_FIFO thread has no timer slack and ends within tens of microsec
 the tick lands near its time for about FINAL_SPIN_NS x rate of a core, not ``spin`` x rate
 (doc/realtime.md has the figures).
 
-Under :func:`orthosis_ntsm.ros.node_main.spin` the wall-clock ticks are driven instead
-(:class:`TickDriver`): the spin loop sleeps until the next grid time itself and runs the
-tick, and lets the executor serve the node's other callbacks (services, timers, messages
-not taken by a tick) once every SERVE_PERIOD_NS, in the gap before a tick. An rclpy timer
-at 1 kHz costs the EventsExecutor a timer thread and two events per period (about 7 % of a
-core, bench/bench_cpu.py), and fires about 150 us late; a SCHED_FIFO thread's own sleep
-lands within tens of microseconds, as the bare loop does.
+Under :func:`orthosis_ntsm.ros.node_main.spin` ticks of a period up to DRIVE_PERIOD_MAX_NS
+are driven instead (:class:`TickDriver`): the spin loop sleeps until the next grid time
+itself and runs the tick, and lets the executor serve the node's other callbacks (services,
+timers, messages not taken by a tick) once every SERVE_PERIOD_NS, in the gap before a tick.
+An rclpy timer at 1 kHz costs the EventsExecutor a timer thread and two events per period
+(about 7 % of a core), and fires about 150 us late; a SCHED_FIFO thread's own sleep lands as
+the bare loop's does. A driven tick with ``spin`` wakes that much early, takes the inputs
+(``poll``) and sleeps again until its time, with no busy-wait: its time does not move with
+how much input there was to handle.
 """
 
 from __future__ import annotations
@@ -68,6 +70,11 @@ SERVE_PERIOD_NS = 5_000_000
 
 SERVE_MARGIN_NS = 400_000
 """Driven ticks: the executor's turn ends this long before the next tick's wake-up [ns]."""
+
+DRIVE_PERIOD_MAX_NS = 2_000_000
+"""Only ticks this frequent are driven [ns]: a slower timer costs less than the executor's
+turns between its ticks (the 100 Hz trajectory publisher: 2.9 % of a core on its timer,
+3.4 % driven)."""
 
 
 class TickDriver:
@@ -223,7 +230,7 @@ class ClockTicker:
     def _start_wall(self) -> None:
         """Start the wall-clock ticks: driven by the spin loop if it drives, else a timer."""
         self._driver.tickers.append(self)
-        if self._driver.driving:
+        if self._driver.driving and self._period_ns <= DRIVE_PERIOD_MAX_NS:
             self.driven = True
             self._driver.changed()
         else:
@@ -231,7 +238,7 @@ class ClockTicker:
 
     def _drive(self) -> None:
         """Let the spin loop drive the ticks from now on: the rclpy timer goes (grid kept)."""
-        if self._timer is not None:
+        if self._timer is not None and self._period_ns <= DRIVE_PERIOD_MAX_NS:
             self._node.destroy_timer(self._timer)
             self._timer = None
             self.driven = True
@@ -257,11 +264,13 @@ class ClockTicker:
         due = max(self.due_ns + self._period_ns,
                   grid_at_or_before(now + self._spin_ns, self._period_ns, self._offset_ns))
         self.due_ns = due
-        if self._spin_ns:
-            self._spin_until(due)
-        else:
-            while time.time_ns() < due:   # the sleep ends on the monotonic clock
-                pass
+        if self._spin_ns and self._poll is not None:
+            self._poll()   # woken ``spin`` early: the inputs now, so the tick finds them taken
+        rest = due - time.time_ns()
+        if rest > 0:
+            time.sleep(rest / 1e9)
+        while time.time_ns() < due:   # the sleep ends on the monotonic clock
+            pass
         self._callback()
 
     def _wall_timer(self):
