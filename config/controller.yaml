@@ -97,7 +97,7 @@
     stall_timeout: 0.03
     # wall clock only: the ticks fall at whole multiples of the period plus this (their phase against other nodes); < the period [s]; [0, 1] s
     tick_offset: 0.0
-    # wall clock only: the timer fires this early and the tick busy-waits to its time, taking inputs meanwhile (a steadier period for up to this much CPU time per tick); < the period [s]; [0, 0.01] s
+    # wall clock only: the tick wakes this early, takes its inputs and waits for its time (a sleep; on an rclpy timer a sleep and a 50 us busy-wait), so its time does not move with the input it handled; < the period [s]; [0, 0.01] s
     tick_spin: 0.0
     # message on current_command: float64 (std_msgs/Float64) or float64_multi_array (std_msgs/Float64MultiArray, one entry, for a ros2_control forward_command_controller); one of float64, float64_multi_array; read at start only
     command_message: 'float64'

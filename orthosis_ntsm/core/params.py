@@ -209,9 +209,9 @@ TICK_PARAMS: tuple[ParamSpec, ...] = (
               'wall clock only: the ticks fall at whole multiples of the period plus this '
               '(their phase against other nodes); < the period', low=0.0, high=1.0),
     ParamSpec('tick_spin', 0.0, 's',
-              'wall clock only: the timer fires this early and the tick busy-waits to its '
-              'time, taking inputs meanwhile (a steadier period for up to this much CPU '
-              'time per tick); < the period',
+              'wall clock only: the tick wakes this early, takes its inputs and waits for '
+              'its time (a sleep; on an rclpy timer a sleep and a 50 us busy-wait), so its '
+              'time does not move with the input it handled; < the period',
               low=0.0, high=0.01),
 )
 """Where a node's wall-clock ticks fall (see :mod:`orthosis_ntsm.ros.ticker`); sim time

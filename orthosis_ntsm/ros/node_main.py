@@ -10,7 +10,9 @@ in rclpy 7.1.6, so this loops on ``spin_until_future_complete`` with a timeout (
 SPIN_TIMEOUT). Its timers manager
 does not support a simulation clock (ros2/rclcpp#2457: timers fire twice for one /clock
 value, or not for a second), so the periodic work of a node on sim time runs from a
-clock jump callback instead (:class:`orthosis_ntsm.ros.ticker.ClockTicker`).
+clock jump callback instead (:class:`orthosis_ntsm.ros.ticker.ClockTicker`). On the wall
+clock a node's ticks of up to 2 ms run from the spin loop itself, which lets the executor
+serve the rest between them (:class:`orthosis_ntsm.ros.ticker.TickDriver`).
 """
 
 from __future__ import annotations
