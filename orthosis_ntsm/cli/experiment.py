@@ -152,16 +152,18 @@ it left joint_states gaps of up to a second in a 30 s real-time run (doc/realtim
 
 REALTIME_TICKS: dict[str, dict[str, float]] = {
     'sim': {'tick_offset': 0.0, 'tick_spin': 0.0},
-    'controller': {'tick_offset': 6e-4, 'tick_spin': 0.0},
+    'controller': {'tick_offset': 6e-4, 'tick_spin': 2e-4},
 }
 """
 Real time: where the simulator's and the controller's 1 kHz ticks fall (ros.ticker).
 
 The simulator ticks on whole milliseconds of the wall clock and the controller 0.6 ms
-later, when the state of the same millisecond has arrived in nearly every period. Neither
-waits early for its tick (``tick_spin`` 0): waking 0.3 ms early and waiting out the rest
-cost each node 5 % of a core (13-16 % as a busy-wait) and, measured beside a bare loop in the
-same runs, bought no period error p99 and no latency p99 (doc/realtime.md).
+later, when the state of the same millisecond has arrived in nearly every period. Both
+ticks are driven by the nodes' spin loops (ros.ticker.TickDriver). The controller wakes
+0.2 ms early, takes the joint state and sleeps again until its tick, so the tick's time
+and its command do not wait on the state's handling: measured beside a bare loop in the
+same runs, period error p99 210 against 292 us and latency p99 0.94 against 1.11 ms
+without, for about the same CPU (doc/realtime.md). The simulator does not wake early.
 """
 
 RT_NODES = {'realtime': ('sim', 'controller'), 'lockstep': ('sim', 'controller', 'trajectory')}
