@@ -149,6 +149,9 @@ class TickDriver:
                     self.wake_future(), timeout_sec=min(max(window, 0) / 1e9, timeout))
                 return
         rest = wake - time.time_ns()
+        if rest > ticker._period_ns:   # the wall clock was set back: a new grid from now
+            ticker.due_ns = None
+            return
         if rest > 0:
             time.sleep(rest / 1e9)
         ticker._on_driven()
@@ -268,9 +271,9 @@ class ClockTicker:
             self._poll()   # woken ``spin`` early: the inputs now, so the tick finds them taken
         rest = due - time.time_ns()
         if rest > 0:
-            time.sleep(rest / 1e9)
-        while time.time_ns() < due:   # the sleep ends on the monotonic clock
-            pass
+            time.sleep(min(rest, self._period_ns) / 1e9)
+        while time.time_ns() < due and due - time.time_ns() < self._period_ns:
+            pass   # the sleep ends on the monotonic clock (a clock set back: no wait)
         self._callback()
 
     def _wall_timer(self):
