@@ -221,6 +221,8 @@ def test_under_the_node_spin_loop_the_ticks_are_driven_on_the_grid_and_callbacks
     wall.executor.shutdown()
     served: list[int] = []
     wall.node.create_timer(0.005, lambda: served.append(time.time_ns()))
+    slow_ticks: list[bool] = []   # a 100 Hz ticker keeps its rclpy timer (cheaper at 100 Hz)
+    slow = ClockTicker(wall.node, 0.01, lambda: slow_ticks.append(slow.driven))
     stop = StopRequest()
     driven: list[bool] = []
 
@@ -241,5 +243,6 @@ def test_under_the_node_spin_loop_the_ticks_are_driven_on_the_grid_and_callbacks
         assert_on_the_grid(ticks[152:, 1], 700_000)
         assert np.all(ticks[:, 0] >= ticks[:, 1])
         assert len(served) >= 20   # about 60 in 0.3 s
+        assert len(slow_ticks) >= 10 and not any(slow_ticks)   # about 30
     finally:
         wall.node.destroy_node()
