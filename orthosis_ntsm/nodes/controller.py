@@ -187,9 +187,10 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
                        time_ns(msg.header.stamp))
         self._loop.on_joint_state(*decoded, self._clock_ns(), time.monotonic())
         self._log_events()
-        self._try_complete()
-        if isinstance(self._ticker, StampTicker):
-            self._ticker.saw(decoded[-1])   # tick_source joint_states: the state is the tick
+        if self._lockstep:   # only lock-step has pending ticks
+            self._try_complete()
+            if isinstance(self._ticker, StampTicker):
+                self._ticker.saw(decoded[-1])   # tick_source joint_states: the state is the tick
 
     def _on_reference(self, msg: JointTrajectory) -> None:
         warning = self._loop.on_reference(msg, self._clock_ns())
@@ -280,7 +281,8 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
     def _log_events(self) -> None:
         """Log the new safety events and publish the diagnostics, both rate-limited."""
         lines, send = self._loop.take_events(time.monotonic())
-        log_lines(self.get_logger(), lines)
+        if lines:
+            log_lines(self.get_logger(), lines)
         if self.supervisor.active and not self._active:
             self.trigger_activate()     # autostart: the supervisor enabled itself
         if send:

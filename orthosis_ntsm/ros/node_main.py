@@ -10,7 +10,9 @@ in rclpy 7.1.6, so this loops on ``spin_until_future_complete`` with a timeout (
 SPIN_TIMEOUT). Its timers manager
 does not support a simulation clock (ros2/rclcpp#2457: timers fire twice for one /clock
 value, or not for a second), so the periodic work of a node on sim time runs from a
-clock jump callback instead (:class:`orthosis_ntsm.ros.ticker.ClockTicker`).
+clock jump callback instead (:class:`orthosis_ntsm.ros.ticker.ClockTicker`). On the wall
+clock a node's ticks of up to 2 ms run from the spin loop itself, which lets the executor
+serve the rest between them (:class:`orthosis_ntsm.ros.ticker.TickDriver`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from orthosis_ntsm.ros.env import node_profile
 from orthosis_ntsm.ros.env import request_cpu_affinity
 from orthosis_ntsm.ros.env import request_rt_priority
 from orthosis_ntsm.ros.env import stop_with_parent
+from orthosis_ntsm.ros.ticker import TickDriver
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
@@ -166,10 +169,14 @@ def spin(node: Node, make_executor: Callable[[Node], Executor] = events_executor
     stop = StopRequest() if stop is None else stop
     executor = make_executor(node)
     executor.add_node(node)
+    # The node's wall-clock ticks run from this loop, not from rclpy timers (ros.ticker).
+    driver = TickDriver.of(node)
+    driver.start()
     try:
         while node.context.ok() and not stop and getattr(node, 'exit_code', None) is None:
-            executor.spin_until_future_complete(Future(), timeout_sec=SPIN_TIMEOUT)
+            driver.turn(executor, SPIN_TIMEOUT)
     finally:
+        driver.stop()
         # Detach first: a node still attached to an EventsExecutor stays "in use", and
         # destroy_node() then waits for it, spinning at 100 % CPU.
         executor.remove_node(node)
