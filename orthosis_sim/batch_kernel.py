@@ -44,6 +44,11 @@ from orthosis_ntsm.core.velocity import LevantDifferentiator
 from orthosis_sim.batch_world import gauss_sequence
 from orthosis_sim.batch_world import human_noise
 from orthosis_sim.human import raised_cosine_envelope
+from orthosis_sim.kernel_plant import _finish
+from orthosis_sim.kernel_plant import _rk4  # noqa: F401  (test_compiled calls it)
+from orthosis_sim.kernel_plant import _stick
+from orthosis_sim.kernel_plant import angle_limit
+from orthosis_sim.kernel_plant import rk4_block
 from orthosis_sim.scenario import Scenario
 
 ENV = 'ORTHOSIS_NUMBA'
@@ -127,40 +132,6 @@ def _jit(function):
     if numba is None:
         return function
     return numba.njit(cache=True, nogil=True, error_model='numpy')(function)
-
-
-@_jit
-def _torque(th, v, base, P):
-    """Net torque except Coulomb friction at (th, v); ``base`` = tau_ext - friction."""
-    tau = base + P[1] * math.cos(th) - P[2] * v
-    if P[10] != 0.0:
-        tau += (P[12] * math.exp(-P[13] * th) - P[14] * math.exp(P[15] * th)
-                + P[16] * math.exp(-P[17] * th) + P[18] - P[19] * v)
-    if th < P[5]:
-        stop = P[7] * (P[5] - th) - P[8] * v
-        if stop > 0.0:
-            tau += stop
-    elif th > P[6]:
-        stop = -P[7] * (th - P[6]) - P[8] * v
-        if stop < 0.0:
-            tau += stop
-    return tau
-
-
-@_jit
-def _rk4(th, v, base, h, P):
-    """One classical RK4 step of (th, v) with constant ``base`` torque."""
-    inv_j = P[0]
-    k1v = _torque(th, v, base, P) * inv_j
-    hh = 0.5 * h
-    v2 = v + hh * k1v
-    k2v = _torque(th + hh * v, v2, base, P) * inv_j
-    v3 = v + hh * k2v
-    k3v = _torque(th + hh * v2, v3, base, P) * inv_j
-    v4 = v + h * k3v
-    k4v = _torque(th + h * v3, v4, base, P) * inv_j
-    return (th + h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0,
-            v + h * (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0)
 
 
 _envelope = _jit(raised_cosine_envelope)
@@ -280,64 +251,6 @@ def _sensor_row(S, r):
 
 
 @_jit
-def _rk4_block(th, v, base, h, plants, kv, out_th, out_v):
-    """``_rk4`` of every run, one stage of all runs after the other (they overlap)."""
-    runs = th.shape[0]
-    hh = 0.5 * h
-    for r in range(runs):
-        P = plants[r]
-        kv[0, r] = _torque(th[r], v[r], base[r], P) * P[0]
-    for r in range(runs):
-        P = plants[r]
-        kv[1, r] = _torque(th[r] + hh * v[r], v[r] + hh * kv[0, r], base[r], P) * P[0]
-    for r in range(runs):
-        P = plants[r]
-        v2 = v[r] + hh * kv[0, r]
-        kv[2, r] = _torque(th[r] + hh * v2, v[r] + hh * kv[1, r], base[r], P) * P[0]
-    for r in range(runs):
-        P = plants[r]
-        v3 = v[r] + hh * kv[1, r]
-        kv[3, r] = _torque(th[r] + h * v3, v[r] + h * kv[2, r], base[r], P) * P[0]
-    for r in range(runs):
-        v2 = v[r] + hh * kv[0, r]
-        v3 = v[r] + hh * kv[1, r]
-        v4 = v[r] + h * kv[2, r]
-        out_th[r] = th[r] + h * (v[r] + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
-        out_v[r] = v[r] + h * (kv[0, r] + 2.0 * kv[1, r] + 2.0 * kv[2, r] + kv[3, r]) / 6.0
-
-
-@_jit
-def _stick(th, v, tau_ext, P):
-    """Return a sub-step's start: (stuck at rest, friction sign), as the plant decides them."""
-    if v == 0.0:
-        net = _torque(th, 0.0, tau_ext, P)
-        if -P[4] <= net <= P[4]:
-            return True, 0.0
-        return False, 1.0 if net > 0.0 else -1.0
-    return False, 1.0 if v > 0.0 else -1.0
-
-
-@_jit
-def _finish(th, v, th1, v1, sign, tau_ext, h, P):
-    """Return a sub-step's end after its RK4 step (th1, v1): the plant's reversal rules."""
-    if v1 * sign >= 0.0:
-        return th1, v1
-    if v == 0.0:
-        return th, 0.0
-    ks, stiction = P[3], P[4]
-    frac = v / (v - v1)
-    thc, _ = _rk4(th, v, tau_ext - ks * sign, h * frac, P)
-    net = _torque(thc, 0.0, tau_ext, P)
-    if -stiction <= net <= stiction:
-        return thc, 0.0
-    sign = 1.0 if net > 0.0 else -1.0
-    th2, v2 = _rk4(thc, 0.0, tau_ext - ks * sign, h * (1.0 - frac), P)
-    if v2 * sign < 0.0:
-        return th2, 0.0
-    return th2, v2
-
-
-@_jit
 def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_noise,
         human_noise, refs, ref_index, out):
     """
@@ -371,6 +284,13 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
     v1 = np.empty(runs)
     base = np.empty(runs)
     kv = np.empty((4, runs))
+    x = np.empty(runs)
+    w = np.empty(runs)
+    Q = np.ascontiguousarray(P.T)
+    knee = runs > 0 and (P[:, 10] != 0.0).any()
+    limit = np.empty(runs)
+    for r in range(runs):
+        limit[r] = angle_limit(P[r])
     h = dt / substeps
     plants = [_plant_row(P, r) for r in range(runs)]
     controls = [_control_row(C, r) for r in range(runs)]
@@ -469,7 +389,7 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
                 else:
                     stuck[r], sign[r] = _stick(theta[r], theta_dot[r], tau_ext[r], Pr)
                     base[r] = tau_ext[r] - Pr[3] * sign[r]
-            _rk4_block(theta, theta_dot, base, h, plants, kv, th1, v1)
+            rk4_block(theta, theta_dot, base, h, P, Q, knee, limit, kv, x, w, th1, v1)
             for r in range(runs):
                 Pr = plants[r]
                 if Pr[11] != 0.0:
