@@ -44,11 +44,9 @@ from orthosis_ntsm.core.velocity import LevantDifferentiator
 from orthosis_sim.batch_world import gauss_sequence
 from orthosis_sim.batch_world import human_noise
 from orthosis_sim.human import raised_cosine_envelope
-from orthosis_sim.kernel_plant import _finish
-from orthosis_sim.kernel_plant import _rk4  # noqa: F401  (test_compiled calls it)
-from orthosis_sim.kernel_plant import _stick
 from orthosis_sim.kernel_plant import angle_limit
-from orthosis_sim.kernel_plant import rk4_block
+from orthosis_sim.kernel_plant import substep_block
+from orthosis_sim.kernel_plant import WORK
 from orthosis_sim.scenario import Scenario
 
 ENV = 'ORTHOSIS_NUMBA'
@@ -278,14 +276,7 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
     tau_human = np.empty(runs)
     u = np.zeros(runs)
     tau_ext = np.empty(runs)
-    sign = np.empty(runs)
-    stuck = np.zeros(runs, dtype=np.bool_)
-    th1 = np.empty(runs)
-    v1 = np.empty(runs)
-    base = np.empty(runs)
-    kv = np.empty((4, runs))
-    x = np.empty(runs)
-    w = np.empty(runs)
+    work = np.empty((WORK, runs))
     Q = np.ascontiguousarray(P.T)
     knee = runs > 0 and (P[:, 10] != 0.0).any()
     limit = np.empty(runs)
@@ -381,24 +372,7 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
         # the plant over the period with the current and the human torque held: each
         # sub-step's RK4 of every run side by side, the stick-slip rules around it
         for _ in range(substeps):
-            for r in range(runs):
-                Pr = plants[r]
-                if Pr[11] != 0.0:
-                    stuck[r], sign[r] = False, 0.0
-                    base[r] = tau_ext[r]
-                else:
-                    stuck[r], sign[r] = _stick(theta[r], theta_dot[r], tau_ext[r], Pr)
-                    base[r] = tau_ext[r] - Pr[3] * sign[r]
-            rk4_block(theta, theta_dot, base, h, P, Q, knee, limit, kv, x, w, th1, v1)
-            for r in range(runs):
-                Pr = plants[r]
-                if Pr[11] != 0.0:
-                    theta[r], theta_dot[r] = th1[r], v1[r]
-                elif stuck[r]:
-                    theta_dot[r] = 0.0
-                else:
-                    theta[r], theta_dot[r] = _finish(theta[r], theta_dot[r], th1[r], v1[r],
-                                                     sign[r], tau_ext[r], h, Pr)
+            substep_block(theta, theta_dot, tau_ext, h, P, Q, knee, limit, work)
         t = (k + 1) * dt
         for r in range(runs):
             if not (math.isfinite(theta[r]) and math.isfinite(theta_dot[r])):

@@ -142,7 +142,7 @@ def exp(x):
 
 @_jit
 def cos(x):
-    """Return cos(x): :func:`cos_kernel` within its range, the C library's outside."""
+    """Return the cosine of x: :func:`cos_kernel` within its range, else the C library's."""
     if abs(x) <= COS_LIMIT:
         return cos_kernel(x)
     return math.cos(x)

@@ -16,7 +16,6 @@ alone and in any block; they follow the scalar plant to about an ulp per transce
 
 from __future__ import annotations
 
-import math
 
 from orthosis_sim import fastmath
 
@@ -26,11 +25,13 @@ except ImportError:
     numba = None
 
 
-def _jit(function):
+def _jit(function=None, inline='never'):
     """Compile ``function`` with numba when it is there (cached on disk), else leave it."""
+    if function is None:
+        return lambda f: _jit(f, inline)
     if numba is None:
         return function
-    return numba.njit(cache=True, nogil=True, error_model='numpy')(function)
+    return numba.njit(cache=True, nogil=True, error_model='numpy', inline=inline)(function)
 
 
 @_jit
@@ -109,18 +110,23 @@ def angle_limit(P):
     return limit
 
 
-@_jit
-def _torques(x, w, base, Q, knee, limit, out):
+WORK = 11
+"""Rows of the blocks' scratch ``work``: the stages' accelerations (0-3), then these."""
+X, W, TH1, V1, SIGN, BASE, STUCK = 4, 5, 6, 7, 8, 9, 10
+
+
+@_jit(inline='always')
+def _torques(work, s, Q, knee, limit):
     """
-    Write every run's ``_torque(x, w, base) / J`` into ``out``, in SIMD lanes.
+    Write every run's ``_torque(x, w, base) / J`` into ``work[s]``, in SIMD lanes.
 
     ``knee``: some run of the block has a passive knee (else its terms are skipped).
     Returns how many runs had |x| beyond their ``limit`` (their entry is then wrong).
     """
     beyond = 0
-    for r in range(x.shape[0]):
-        th, v = x[r], w[r]
-        tau = base[r] + Q[1, r] * fastmath.cos_kernel(th) - Q[2, r] * v
+    for r in range(work.shape[1]):
+        th, v = work[X, r], work[W, r]
+        tau = work[BASE, r] + Q[1, r] * fastmath.cos_kernel(th) - Q[2, r] * v
         if knee:
             passive = (Q[12, r] * fastmath.exp_kernel(-Q[13, r] * th)
                        - Q[14, r] * fastmath.exp_kernel(Q[15, r] * th)
@@ -131,47 +137,117 @@ def _torques(x, w, base, Q, knee, limit, out):
         high = -Q[7, r] * (th - Q[6, r]) - Q[8, r] * v
         tau = tau + low if (th < Q[5, r]) & (low > 0.0) else tau
         tau = tau + high if (th > Q[6, r]) & (high < 0.0) else tau
-        out[r] = tau * Q[0, r]
+        work[s, r] = tau * Q[0, r]
         beyond += abs(th) > limit[r]
     return beyond
 
 
 @_jit
-def _redo(x, w, base, P, limit, out):
+def _redo(work, s, P, limit):
     """Recompute by ``_torque`` (C library outside the kernels' range) the runs beyond."""
-    for r in range(x.shape[0]):
-        if abs(x[r]) > limit[r]:
-            out[r] = _torque(x[r], w[r], base[r], P[r]) * P[r, 0]
+    for r in range(work.shape[1]):
+        th = work[X, r]
+        if abs(th) > limit[r]:
+            work[s, r] = _torque(th, work[W, r], work[BASE, r], P[r]) * P[r, 0]
 
 
-@_jit
-def rk4_block(th, v, base, h, P, Q, knee, limit, kv, x, w, out_th, out_v):
+@_jit(inline='always')
+def rk4_block(th, v, h, P, Q, knee, limit, work):
     """
-    ``_rk4`` of every run of a block, each stage of all runs in one vector loop.
+    ``_rk4`` of every run of a block from (th, v) with ``work[BASE]``, into TH1 and V1.
 
-    ``P`` runs x constants, ``Q`` its transpose (contiguous), ``limit`` each run's
-    ``angle_limit``; ``kv`` (4 x runs), ``x`` and ``w`` are scratch.
+    Each stage of all runs is one vector loop. ``P`` runs x constants, ``Q`` its
+    transpose (contiguous), ``limit`` each run's ``angle_limit``.
     """
     runs = th.shape[0]
     hh = 0.5 * h
     for s in range(4):
         if s == 0:
             for r in range(runs):
-                x[r], w[r] = th[r], v[r]
+                work[X, r], work[W, r] = th[r], v[r]
         elif s == 1:
             for r in range(runs):
-                x[r], w[r] = th[r] + hh * v[r], v[r] + hh * kv[0, r]
+                work[X, r], work[W, r] = th[r] + hh * v[r], v[r] + hh * work[0, r]
         elif s == 2:
             for r in range(runs):
-                x[r], w[r] = th[r] + hh * (v[r] + hh * kv[0, r]), v[r] + hh * kv[1, r]
+                work[X, r] = th[r] + hh * (v[r] + hh * work[0, r])
+                work[W, r] = v[r] + hh * work[1, r]
         else:
             for r in range(runs):
-                x[r], w[r] = th[r] + h * (v[r] + hh * kv[1, r]), v[r] + h * kv[2, r]
-        if _torques(x, w, base, Q, knee, limit, kv[s]):
-            _redo(x, w, base, P, limit, kv[s])
+                work[X, r] = th[r] + h * (v[r] + hh * work[1, r])
+                work[W, r] = v[r] + h * work[2, r]
+        if _torques(work, s, Q, knee, limit):
+            _redo(work, s, P, limit)
     for r in range(runs):
-        v2 = v[r] + hh * kv[0, r]
-        v3 = v[r] + hh * kv[1, r]
-        v4 = v[r] + h * kv[2, r]
-        out_th[r] = th[r] + h * (v[r] + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
-        out_v[r] = v[r] + h * (kv[0, r] + 2.0 * kv[1, r] + 2.0 * kv[2, r] + kv[3, r]) / 6.0
+        k1, k2, k3, k4 = work[0, r], work[1, r], work[2, r], work[3, r]
+        v2 = v[r] + hh * k1
+        v3 = v[r] + hh * k2
+        v4 = v[r] + h * k3
+        work[TH1, r] = th[r] + h * (v[r] + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
+        work[V1, r] = v[r] + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+
+
+@_jit
+def _at_rest(theta, theta_dot, tau_ext, P, Q, work):
+    """``_stick`` for the runs at rest (theta_dot == 0) that have friction."""
+    for r in range(theta.shape[0]):
+        if theta_dot[r] == 0.0 and Q[11, r] == 0.0:
+            stuck, s = _stick(theta[r], 0.0, tau_ext[r], P[r])
+            work[STUCK, r] = 1.0 if stuck else 0.0
+            work[SIGN, r] = s
+            work[BASE, r] = tau_ext[r] - Q[3, r] * s
+
+
+@_jit
+def _reversals(theta, theta_dot, tau_ext, h, P, Q, work):
+    """Step the runs that :func:`substep_block`'s vector loop left: at rest, or reversing."""
+    for r in range(theta.shape[0]):
+        if _sliding(work, Q, r):
+            continue
+        if work[STUCK, r] != 0.0:
+            theta_dot[r] = 0.0
+        elif Q[11, r] != 0.0:
+            theta[r], theta_dot[r] = work[TH1, r], work[V1, r]
+        else:
+            theta[r], theta_dot[r] = _finish(theta[r], theta_dot[r], work[TH1, r],
+                                             work[V1, r], work[SIGN, r], tau_ext[r], h, P[r])
+
+
+@_jit(inline='always')
+def _sliding(work, Q, r):
+    """Return True when run r's RK4 step stands: not stuck, and no velocity reversal."""
+    return (((work[V1, r] * work[SIGN, r] >= 0.0) | (Q[11, r] != 0.0))
+            & (work[STUCK, r] == 0.0))
+
+
+@_jit(inline='always')
+def substep_block(theta, theta_dot, tau_ext, h, P, Q, knee, limit, work):
+    """
+    Advance every run of a block one sub-step in place: ``plant``'s Karnopp sub-step.
+
+    The common case (sliding, no reversal) in vector loops; a run at rest and a run whose
+    velocity would cross zero go through ``_stick`` and ``_finish``, one run at a time.
+    ``work`` is WORK x runs scratch.
+    """
+    runs = theta.shape[0]
+    rest = 0
+    for r in range(runs):
+        v = theta_dot[r]
+        smooth = Q[11, r] != 0.0
+        s = 1.0 if v > 0.0 else -1.0
+        s = 0.0 if smooth else s
+        work[SIGN, r] = s
+        work[BASE, r] = tau_ext[r] - Q[3, r] * s
+        work[STUCK, r] = 0.0
+        rest += (v == 0.0) & (not smooth)
+    if rest:
+        _at_rest(theta, theta_dot, tau_ext, P, Q, work)
+    rk4_block(theta, theta_dot, h, P, Q, knee, limit, work)
+    odd = 0
+    for r in range(runs):
+        ok = _sliding(work, Q, r)
+        theta[r] = work[TH1, r] if ok else theta[r]
+        theta_dot[r] = work[V1, r] if ok else theta_dot[r]
+        odd += not ok
+    if odd:
+        _reversals(theta, theta_dot, tau_ext, h, P, Q, work)

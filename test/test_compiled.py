@@ -21,6 +21,7 @@ import sys
 import numpy as np
 from orthosis_ntsm.core.controllers import Controller
 from orthosis_sim import batch_kernel
+from orthosis_sim import kernel_plant
 from orthosis_sim.closed_loop import run_settings
 from orthosis_sim.closed_loop import SERIES
 from orthosis_sim.closed_loop import simulate
@@ -80,13 +81,51 @@ def test_the_compiled_sub_step_equals_the_plant_from_any_state():
                 tau = rng.uniform(-30.0, 30.0)
                 want = substep(th, v, tau, 2.5e-4)
                 if P[11]:
-                    got = batch_kernel._rk4(th, v, tau, 2.5e-4, P)
+                    got = kernel_plant._rk4(th, v, tau, 2.5e-4, P)
                 else:
-                    stuck, sign = batch_kernel._stick(th, v, tau, P)
-                    th1, v1 = batch_kernel._rk4(th, v, tau - P[3] * sign, 2.5e-4, P)
-                    got = (th, 0.0) if stuck else batch_kernel._finish(
+                    stuck, sign = kernel_plant._stick(th, v, tau, P)
+                    th1, v1 = kernel_plant._rk4(th, v, tau - P[3] * sign, 2.5e-4, P)
+                    got = (th, 0.0) if stuck else kernel_plant._finish(
                         th, v, th1, v1, sign, tau, 2.5e-4, P)
                 assert got == pytest.approx(want, abs=TOLERANCE)
+
+
+@needs_numba
+def test_a_block_sub_step_equals_the_plant_run_by_run_and_alone():
+    # 13 runs (vector lanes and a remainder): friction or none, knee or none, at rest,
+    # sliding, reversing, in an end stop, and one angle beyond the kernels' range
+    rng = random.Random(6)
+    base = load_scenario('subject1')
+    controller = Controller('ntsm', {}, run_settings(base))
+    plants, states = [], []
+    for i in range(13 * 12):
+        coulomb = (0.0, 0.4, 2.0)[i % 3]
+        knee = base.plant.passive_knee if i % 2 else None
+        plants.append(replace(base.plant, coulomb=coulomb, stiction=1.5 * coulomb,
+                              passive_knee=knee))
+        th = rng.choice([rng.uniform(-0.01, 2.1), 0.0, 2.0 * math.pi / 3.0 + 1e-3])
+        th = 2.0e5 if i == 40 else th
+        states.append((th, rng.choice([0.0, rng.uniform(-0.01, 0.01), rng.uniform(-3.0, 3.0)]),
+                       rng.uniform(-30.0, 30.0)))
+    P = np.stack([batch_kernel.pack(replace(base, plant=p), controller)[0] for p in plants])
+    for first in range(0, len(plants), 13):
+        block = slice(first, first + 13)
+        got = _block_substep(P[block], states[block])
+        for r, (plant, (th, v, tau)) in enumerate(zip(plants[block], states[block])):
+            want = _make_substep(plant)(th, v, tau, 2.5e-4)
+            assert got[r] == pytest.approx(want, abs=TOLERANCE, rel=1e-12)
+            assert got[r] == _block_substep(P[first + r:first + r + 1], [(th, v, tau)])[0]
+
+
+def _block_substep(P, states):
+    """Return ``kernel_plant.substep_block`` of runs ``P`` from (theta, theta_dot, tau_ext)."""
+    runs = len(states)
+    theta, theta_dot, tau = (np.array(column, dtype=float) for column in zip(*states))
+    limit = np.array([kernel_plant.angle_limit(P[r]) for r in range(runs)])
+    knee = bool((P[:, 10] != 0.0).any())
+    kernel_plant.substep_block(theta, theta_dot, tau, 2.5e-4, P, np.ascontiguousarray(P.T),
+                               knee, limit, np.empty((kernel_plant.WORK, runs)))
+    return list(zip(theta.tolist(), theta_dot.tolist()))
 
 
 @needs_numba
