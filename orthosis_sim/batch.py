@@ -148,7 +148,7 @@ def _run_compiled(cases: Sequence[Case], dt: float, substeps: int, n: int,
                                 {name: alone.series[name] for name in SERIES if name in names})
             continue
         for r, (case, controller) in enumerate(zip(block, controllers)):
-            cols = dict(zip(batch_kernel.OUT, rows[r].T))
+            cols = dict(zip(batch_kernel.OUT, rows[r]))
             cols.update(zip(_REFERENCE, tables[index[r]].T))
             cols['t'] = t
             yield _result(case, controller, cols, names)

@@ -41,6 +41,7 @@ from orthosis_ntsm.core.reference import MultisineReference
 from orthosis_ntsm.core.reference import SampledReference
 from orthosis_ntsm.core.velocity import DisturbanceObserver
 from orthosis_ntsm.core.velocity import LevantDifferentiator
+from orthosis_sim import fastmath
 from orthosis_sim.batch_world import gauss_sequence
 from orthosis_sim.batch_world import human_noise
 from orthosis_sim.human import raised_cosine_envelope
@@ -69,7 +70,7 @@ estimate. ``delta``: the boundary layer in force (at least the sensor's)."""
 HUMAN = ('has_windows', 'on_actuator', 'torque_scale', 'velocity_scale', 'constant',
          'amplitude', 'frequency', 'phase', 'noisy')
 OUT = ('theta', 'theta_dot', 'position', 'velocity', 'u', 'u_raw', 'saturated', 'tau_human')
-"""The columns :func:`run` writes, one row per control period."""
+"""The series :func:`run` writes, one value per control period each."""
 NTSM_GAINS = tuple(spec.name for spec in NTSM_PARAMS)
 """The NTSM gains, from the one table (``CONTROL`` places each by name)."""
 FAILED = -1
@@ -137,8 +138,8 @@ _envelope = _jit(raised_cosine_envelope)
 
 
 @_jit
-def _human(t, theta_dot, tau_a, H, W, noise):
-    """``HumanTorque.torque`` summed to tau_k + tau_d; ``noise`` = its noise at ``t``."""
+def _human(t, theta_dot, tau_a, H, W, r, windows, noise):
+    """``HumanTorque.torque`` (tau_k + tau_d) of run r: ``W[r, :windows]``, noise ``noise``."""
     tau_k = 0.0
     tau_d = 0.0
     if H[0] != 0.0:
@@ -146,10 +147,10 @@ def _human(t, theta_dot, tau_a, H, W, noise):
             direction = math.tanh(tau_a / H[2])
         else:
             direction = math.tanh(theta_dot / H[3])
-        for w in range(W.shape[0]):
-            if W[w, 0] < t < W[w, 1]:
-                value = W[w, 3] * _envelope(t, W[w, 0], W[w, 1], W[w, 2]) * direction
-                if W[w, 4] != 0.0:
+        for w in range(windows):
+            if W[r, w, 0] < t < W[r, w, 1]:
+                value = W[r, w, 3] * _envelope(t, W[r, w, 0], W[r, w, 1], W[r, w, 2]) * direction
+                if W[r, w, 4] != 0.0:
                     tau_k += value
                 else:
                     tau_d += value
@@ -195,7 +196,7 @@ def _law(theta, velocity, theta_d, theta_d_dot, theta_d_ddot, dt, C, integral):
     if C[9] != 0.0:
         abs_e_dot = abs(e_dot)
         s = e + C[10] * math.copysign(_power(abs_e_dot, C[11]), e_dot)
-        p = C[15] + C[16] * abs(math.cos(theta)) + C[17] * abs(velocity)
+        p = C[15] + C[16] * abs(fastmath.cos(theta)) + C[17] * abs(velocity)
         switching = (C[13] * _power(abs(s), C[14]) + p + abs(theta_d_ddot)
                      + C[21] * _power(abs_e_dot, C[22]) + C[18])
         delta = C[20]
@@ -257,7 +258,7 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
     Row r of ``P``, ``S``, ``C``, ``H`` holds run r's constants, ``W[r, :windows[r]]`` its
     effort windows, ``sensor_noise[r, k]`` and ``human_noise[r, k]`` its encoder jitter and
     human noise of period k, ``refs[ref_index[r], k]`` its reference sample at t_k;
-    ``out[r, k]`` gets its row of period k (columns ``OUT``). The runs are independent:
+    ``out[r, c, k]`` gets column c (``OUT``) of period k. The runs are independent:
     stepping them side by side only lets the processor overlap their arithmetic. Returns
     the periods done, or ``FAILED`` when a value went non-finite.
     """
@@ -288,7 +289,7 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
     humans = [_human_row(H, r) for r in range(runs)]
     sensors = [_sensor_row(S, r) for r in range(runs)]
     for r in range(runs):
-        tau_human[r] = _human(0.0, theta_dot[r], 0.0, humans[r], W[r, :windows[r]],
+        tau_human[r] = _human(0.0, theta_dot[r], 0.0, humans[r], W, r, windows[r],
                               human_noise[r, 0])
     for k in range(n):
         for r in range(runs):
@@ -308,13 +309,14 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
                 if has_drive:
                     size = int(Sr[4]) + 1
                     history[r, head[r]] = position
-                    head[r] = (head[r] + 1) % size
+                    head[r] = head[r] + 1 if head[r] + 1 < size else 0
                     if count[r] < size:
                         count[r] += 1
                     if count[r] < 2:
                         drive = 0.0 * position
                     else:
-                        oldest = history[r, (head[r] - count[r] + size) % size]
+                        i = head[r] - count[r]
+                        oldest = history[r, i + size if i < 0 else i]
                         drive = (position - oldest) / ((count[r] - 1) * Sr[5])
             if not math.isfinite(position):
                 return FAILED
@@ -328,44 +330,45 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
             if Cr[3] != 0.0 or not has_drive:
                 angle = position if Cr[2] != 0.0 else filtered
                 kind = Cr[1]
-                zr = z[r]
                 if kind == 2.0:
                     if k == 0:
                         last[r] = angle
-                        zr[1] = 0.0 * angle
+                        z[r, 1] = 0.0 * angle
                     else:
                         raw = (angle - last[r]) / dt
                         last[r] = angle
-                        zr[1] = zr[1] + Cr[5] * (raw - zr[1])
+                        z[r, 1] = z[r, 1] + Cr[5] * (raw - z[r, 1])
                 elif k == 0:
-                    zr[0], zr[1], zr[2] = angle, 0.0 * angle, 0.0 * angle
+                    z[r, 0], z[r, 1], z[r, 2] = angle, 0.0 * angle, 0.0 * angle
                 elif kind == 1.0:
-                    z0, z1, z2 = zr[0], zr[1], zr[2]
+                    z0, z1, z2 = z[r, 0], z[r, 1], z[r, 2]
                     d0 = z0 - angle
                     w0 = z1 - Cr[7] * np.cbrt(d0 * d0) * np.sign(d0)
                     d1 = z1 - w0
                     w1 = z2 - Cr[6] * np.sqrt(np.abs(d1)) * np.sign(d1)
-                    zr[0], zr[1] = z0 + dt * w0, z1 + dt * w1
-                    zr[2] = z2 - dt * Cr[5] * np.sign(z2 - w1)
+                    z[r, 0], z[r, 1] = z0 + dt * w0, z1 + dt * w1
+                    z[r, 2] = z2 - dt * Cr[5] * np.sign(z2 - w1)
                 else:
-                    accel = Cr[5] * applied[r] + zr[2]
-                    z0 = zr[0] + dt * zr[1] + 0.5 * dt * dt * accel
-                    z1 = zr[1] + dt * accel
+                    z0, z1, z2 = z[r, 0], z[r, 1], z[r, 2]
+                    accel = Cr[5] * applied[r] + z2
+                    z0 = z0 + dt * z1 + 0.5 * dt * dt * accel
+                    z1 = z1 + dt * accel
                     res = angle - z0
-                    zr[0], zr[1], zr[2] = z0 + Cr[6] * res, z1 + Cr[7] * res, zr[2] + Cr[8] * res
-                estimate = zr[1]
+                    z[r, 0], z[r, 1] = z0 + Cr[6] * res, z1 + Cr[7] * res
+                    z[r, 2] = z2 + Cr[8] * res
+                estimate = z[r, 1]
             velocity = estimate if (Cr[3] != 0.0 or not has_drive) else drive
             if Cr[26] != 0.0 and (Cr[3] != 0.0 or not has_drive):
                 filtered = z[r, 0]
-            ref = refs[ref_index[r], k]
+            j = ref_index[r]
+            ref_dot = refs[j, k, 1]
             ur, u_raw, saturated, e_dot, integral[r] = _law(
-                filtered, velocity, ref[0], ref[1], ref[2], dt, Cr, integral[r])
+                filtered, velocity, refs[j, k, 0], ref_dot, refs[j, k, 2], dt, Cr, integral[r])
             applied[r] = ur
             u[r] = ur
-            row = out[r, k]
-            row[0], row[1], row[2] = th, theta_dot[r], position
-            row[3], row[4], row[5] = ref[1] - e_dot, ur, u_raw
-            row[6], row[7] = 1.0 if saturated else 0.0, tau_human[r]
+            out[r, 0, k], out[r, 1, k], out[r, 2, k] = th, theta_dot[r], position
+            out[r, 3, k], out[r, 4, k], out[r, 5, k] = ref_dot - e_dot, ur, u_raw
+            out[r, 6, k], out[r, 7, k] = 1.0 if saturated else 0.0, tau_human[r]
             if not (math.isfinite(theta_dot[r]) and math.isfinite(tau_human[r])):
                 return FAILED
             tau_ext[r] = plants[r][9] * ur + tau_human[r]
@@ -377,8 +380,8 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
         for r in range(runs):
             if not (math.isfinite(theta[r]) and math.isfinite(theta_dot[r])):
                 return FAILED
-            tau_human[r] = _human(t, theta_dot[r], plants[r][9] * u[r], humans[r],
-                                  W[r, :windows[r]], human_noise[r, k + 1])
+            tau_human[r] = _human(t, theta_dot[r], plants[r][9] * u[r], humans[r], W, r,
+                                  windows[r], human_noise[r, k + 1])
     return n
 
 
@@ -521,7 +524,7 @@ def noise_tables(scenario: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
 def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarray,
                    ref_index: Sequence[int], n: int) -> np.ndarray | None:
     """
-    Return the rows (runs x n x 8, columns ``OUT``) of runs that share period and sub-steps.
+    Return the series (runs x 8 x n, rows ``OUT``) of runs that share period and sub-steps.
 
     ``items`` are (scenario, controller) pairs, ``refs[ref_index[r]]`` run r's reference
     table (``reference_table``). None if a value went non-finite in some run.
@@ -538,7 +541,7 @@ def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarra
         windows[r, :counts[r]] = p[4]
         sensor_noise[r], noise[r] = noise_tables(scenario, n)
     first = items[0][0]
-    out = np.empty((runs, n, len(OUT)))
+    out = np.empty((runs, len(OUT), n))
     done = run(n, float(first.control_period), int(first.substeps),
                np.array([float(s.initial_theta) for s, _ in items]),
                np.array([float(s.initial_theta_dot) for s, _ in items]),

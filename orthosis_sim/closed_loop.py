@@ -143,7 +143,7 @@ def simulate(scenario: Scenario | str, law: str = 'ntsm',
         ref = batch_kernel.reference_table(reference, n, dt)
         rows = batch_kernel.simulate_block([(scenario, controller)], ref[None], [0], n)
         if rows is not None:
-            cols = dict(zip(batch_kernel.OUT, rows[0].T))
+            cols = dict(zip(batch_kernel.OUT, rows[0]))
             cols.update(t=np.arange(n) * dt, theta_d=ref[:, 0], theta_d_dot=ref[:, 1],
                         theta_d_ddot=ref[:, 2])
     if cols is None:

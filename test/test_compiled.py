@@ -163,7 +163,7 @@ def test_the_compiled_human_torque_equals_the_script():
         for k in range(0, 1000, 3):
             t, v, tau_a = k * 1e-3, rng.uniform(-0.2, 0.2), rng.uniform(-30.0, 30.0)
             tau_k, tau_d = human.torque(t, 0.0, v, tau_a)
-            got = batch_kernel._human(t, v, tau_a, H, W, 0.0)
+            got = batch_kernel._human(t, v, tau_a, H, W[None], 0, len(W), 0.0)
             assert got == pytest.approx(tau_k + tau_d, abs=TOLERANCE)
 
 
