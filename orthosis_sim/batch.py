@@ -35,7 +35,7 @@ from orthosis_sim.closed_loop import simulate
 from orthosis_sim.closed_loop import surface_gains
 from orthosis_sim.scenario import Scenario
 
-METRIC_SERIES = ('t', 'theta', 'theta_dot', 'theta_d', 'theta_d_dot', 'e', 'e_dot', 's', 'u')
+METRIC_SERIES = ('t', 'theta', 'theta_dot', 'theta_d', 'theta_d_dot', 'u')
 """The series ``SimResult.metrics`` reads; the default of ``simulate_batch``."""
 _PER_RUN = ('theta', 'theta_dot', 'position', 'velocity', 'u', 'u_raw', 'saturated',
             'tau_human')
@@ -157,10 +157,11 @@ def _run_compiled(cases: Sequence[Case], dt: float, substeps: int, n: int,
 def _result(case: Case, controller: Controller, cols: dict,
             names: tuple[str, ...]) -> SimResult:
     """Return the ``SimResult`` of one run's recorded columns (``s`` and the errors added)."""
-    cols['e'] = cols['theta_d'] - cols['position']
-    cols['e_dot'] = cols['theta_d_dot'] - cols['velocity']
-    g = surface_gains(dict(case.gains))
-    cols['s'] = sliding_variable(cols['e'], cols['e_dot'], g['alpha_s'], g['gamma_s'])
+    if {'e', 'e_dot', 's'} & set(names):
+        cols['e'] = cols['theta_d'] - cols['position']
+        cols['e_dot'] = cols['theta_d_dot'] - cols['velocity']
+        g = surface_gains(dict(case.gains))
+        cols['s'] = sliding_variable(cols['e'], cols['e_dot'], g['alpha_s'], g['gamma_s'])
     return SimResult(case.scenario, case.law, dict(controller.law.gains),
                      {name: cols[name] for name in SERIES if name in names})
 

@@ -42,9 +42,8 @@ from orthosis_ntsm.core.reference import SampledReference
 from orthosis_ntsm.core.velocity import DisturbanceObserver
 from orthosis_ntsm.core.velocity import LevantDifferentiator
 from orthosis_sim import fastmath
-from orthosis_sim.batch_world import gauss_sequence
-from orthosis_sim.batch_world import human_noise
 from orthosis_sim.human import raised_cosine_envelope
+from orthosis_sim.kernel_noise import noise_tables
 from orthosis_sim.kernel_plant import angle_limit
 from orthosis_sim.kernel_plant import substep_block
 from orthosis_sim.kernel_plant import WORK
@@ -490,37 +489,6 @@ def pack(scenario: Scenario, controller: Controller) -> tuple[np.ndarray, ...]:
     return plant, sensor, control, human, windows
 
 
-_NOISE: dict[tuple, np.ndarray] = {}
-NOISE_KEPT = 64
-"""Noise tables a process remembers: a tuning draws the same plants' for every gain set."""
-
-
-def _kept(key: tuple, draw) -> np.ndarray:
-    """Return the table of ``key``, drawn by ``draw()`` the first time (read-only)."""
-    table = _NOISE.get(key)
-    if table is None:
-        if len(_NOISE) >= NOISE_KEPT:
-            _NOISE.clear()
-        table = _NOISE[key] = draw()
-        table.flags.writeable = False
-    return table
-
-
-def noise_tables(scenario: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Return the encoder jitter and the human noise of periods 0..n (the scalar draws)."""
-    enc, human = scenario.encoder, scenario.human
-    sensor = np.zeros(n + 1)
-    if enc.noise_std and not enc.ideal:
-        sensor = _kept(('encoder', enc.seed, n, enc.noise_std),
-                       lambda: gauss_sequence(enc.seed, n + 1, enc.noise_std))
-    noise = np.zeros(n + 1)
-    if human.noise_std != 0.0:
-        dt = scenario.control_period
-        noise = _kept(('human', human.noise_seed, human.noise_std, human.noise_period, n, dt),
-                      lambda: human_noise(human, np.arange(n + 1) * dt))
-    return sensor, noise
-
-
 def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarray,
                    ref_index: Sequence[int], n: int) -> np.ndarray | None:
     """
@@ -539,7 +507,11 @@ def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarra
     for r, ((scenario, _), p) in enumerate(zip(items, packs)):
         counts[r] = len(p[4])
         windows[r, :counts[r]] = p[4]
-        sensor_noise[r], noise[r] = noise_tables(scenario, n)
+        jitter, human = noise_tables(scenario, n)
+        if jitter is not None:
+            sensor_noise[r] = jitter
+        if human is not None:
+            noise[r] = human
     first = items[0][0]
     out = np.empty((runs, len(OUT), n))
     done = run(n, float(first.control_period), int(first.substeps),

@@ -144,8 +144,8 @@ def test_the_cases_exercise_every_branch(varied):
 @pytest.mark.parametrize('engine', [False, None])
 def test_a_run_does_not_depend_on_its_batch_mates(engine):
     cases = _varied_cases(12, seed=3)
-    together = simulate_batch(cases, compiled=engine)
-    alone = simulate_batch(cases[10:11], compiled=engine)
+    together = simulate_batch(cases, ('e',), compiled=engine)
+    alone = simulate_batch(cases[10:11], ('e',), compiled=engine)
     assert np.array_equal(together[10].e, alone[0].e)
 
 

@@ -21,6 +21,7 @@ import sys
 import numpy as np
 from orthosis_ntsm.core.controllers import Controller
 from orthosis_sim import batch_kernel
+from orthosis_sim import kernel_noise
 from orthosis_sim import kernel_plant
 from orthosis_sim.closed_loop import run_settings
 from orthosis_sim.closed_loop import SERIES
@@ -174,7 +175,7 @@ from orthosis_sim.batch import Case, simulate_batch
 from orthosis_sim.closed_loop import simulate
 from orthosis_sim.scenario import load_scenario
 one = simulate('subject1', 'ntsm', duration=0.5)
-two = simulate_batch([Case(load_scenario('dummy'), 'pid', {{}}, 0.5)])
+two = simulate_batch([Case(load_scenario('dummy'), 'pid', {{}}, 0.5)], ('e',))
 print(repr(float(one.e[-1])), repr(float(two[0].e[-1])))
 """
 
@@ -202,3 +203,21 @@ def test_with_numba_the_compiled_loop_runs_silently(capsys):
     assert batch_kernel.enabled()
     simulate('dummy', duration=0.1)
     assert 'orthosis_ntsm:' not in capsys.readouterr().err
+
+
+@needs_numba
+@pytest.mark.parametrize('seed', [0, 1, 77, 2 ** 32 + 5])
+def test_the_compiled_encoder_jitter_is_pythons_random_gauss_to_the_bit(seed):
+    rng = random.Random(seed)
+    for count in (1001, 1000):
+        want = [rng.gauss(0.0, 0.3) for _ in range(count)]
+        assert kernel_noise.gauss_table(seed, count, 0.3).tolist() == want
+        rng.seed(seed)
+
+
+@needs_numba
+@pytest.mark.parametrize('period', [1e-3, 2.5e-3])
+def test_the_compiled_human_noise_is_the_scripts_to_the_bit(period):
+    human = HumanTorque(noise_std=0.4, noise_seed=9, noise_period=period)
+    got = kernel_noise.human_table(human, 9001, 1e-3)
+    assert got.tolist() == [human.noise(k * 1e-3) for k in range(9001)]
