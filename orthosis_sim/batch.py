@@ -41,7 +41,7 @@ _PER_RUN = ('theta', 'theta_dot', 'position', 'velocity', 'u', 'u_raw', 'saturat
             'tau_human')
 _NEEDED = ('theta', 'theta_dot', 'position', 'velocity', 'u')
 _REFERENCE = ('theta_d', 'theta_d_dot', 'theta_d_ddot')
-BLOCK = 16
+BLOCK = 48
 """Runs the compiled loop steps side by side (their arithmetic overlaps in the processor)."""
 
 

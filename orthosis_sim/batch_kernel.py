@@ -142,12 +142,11 @@ def _human(t, theta_dot, tau_a, H, W, r, windows, noise):
     tau_k = 0.0
     tau_d = 0.0
     if H[0] != 0.0:
-        if H[1] != 0.0:
-            direction = math.tanh(tau_a / H[2])
-        else:
-            direction = math.tanh(theta_dot / H[3])
+        direction = math.nan   # tanh only when a window is open (most periods have none)
         for w in range(windows):
             if W[r, w, 0] < t < W[r, w, 1]:
+                if math.isnan(direction):
+                    direction = math.tanh(tau_a / H[2] if H[1] != 0.0 else theta_dot / H[3])
                 value = W[r, w, 3] * _envelope(t, W[r, w, 0], W[r, w, 1], W[r, w, 2]) * direction
                 if W[r, w, 4] != 0.0:
                     tau_k += value
@@ -394,7 +393,7 @@ def _sample(t, R, terms):
     w, w_dot, w_ddot = _smoothstep(t, R[3])
     omega = R[2]
     if terms.shape[0] == 0:
-        sin, cos = math.sin(omega * t), math.cos(omega * t)
+        sin, cos = fastmath.sin(omega * t), fastmath.cos(omega * t)
         a = R[1]
         y, y_dot, y_ddot = a * sin, a * omega * cos, -a * omega * omega * sin
     else:
@@ -402,9 +401,9 @@ def _sample(t, R, terms):
         for i in range(terms.shape[0]):
             k = terms[i, 0]
             arg = k * omega * t + terms[i, 1]
-            sin = math.sin(arg)
+            sin = fastmath.sin(arg)
             y += sin / k
-            y_dot += math.cos(arg)
+            y_dot += fastmath.cos(arg)
             y_ddot -= k * sin
         c = R[4]
         y, y_dot, y_ddot = c * y, c * omega * y_dot, c * omega * omega * y_ddot
@@ -413,9 +412,40 @@ def _sample(t, R, terms):
 
 
 @_jit
+def _multisine_samples(n, dt, R, terms, out):
+    """``_sample(k dt)`` of a multisine for k < n into ``out``, a term at a time (vectorised)."""
+    omega, c = R[2], R[4]
+    y, y_dot, y_ddot = np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(terms.shape[0]):
+        k, phase = terms[i, 0], terms[i, 1]
+        if abs(k * omega * ((n - 1) * dt)) + abs(phase) <= fastmath.COS_LIMIT:
+            for j in range(n):
+                arg = k * omega * (j * dt) + phase
+                sin = fastmath.sin_kernel(arg)
+                y[j] += sin / k
+                y_dot[j] += fastmath.cos_kernel(arg)
+                y_ddot[j] -= k * sin
+        else:
+            for j in range(n):
+                arg = k * omega * (j * dt) + phase
+                sin = fastmath.sin(arg)
+                y[j] += sin / k
+                y_dot[j] += fastmath.cos(arg)
+                y_ddot[j] -= k * sin
+    for j in range(n):
+        w, w_dot, w_ddot = _smoothstep(j * dt, R[3])
+        a, b, e = c * y[j], c * omega * y_dot[j], c * omega * omega * y_ddot[j]
+        out[j, 0], out[j, 1] = R[0] + w * a, w_dot * a + w * b
+        out[j, 2] = w_ddot * a + 2.0 * w_dot * b + w * e
+
+
+@_jit
 def reference_samples(n, dt, R, terms, period):
     """Return ``reference.sample(k dt)`` for k < n (n x 3); ``period`` > 0: SampledReference."""
     out = np.empty((n, 3))
+    if period <= 0.0 and terms.shape[0] > 0:
+        _multisine_samples(n, dt, R, terms, out)
+        return out
     for k in range(n):
         t = k * dt
         if period > 0.0:

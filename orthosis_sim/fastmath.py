@@ -1,7 +1,7 @@
 # Copyright 2026 The orthosis_ntsm authors
 # SPDX-License-Identifier: Apache-2.0
 """
-exp and cos as branch-free polynomial kernels, so a compiled loop over runs vectorises.
+exp, cos and sin as branch-free polynomial kernels, so a compiled loop over runs vectorises.
 
 The compiled plant (``batch_kernel``) evaluates 16 torques per control period and run, each
 a cosine and, for a wearer, three exponentials. Called from the C library they cannot go
@@ -115,8 +115,8 @@ def exp_kernel(x):
 
 
 @_jit
-def cos_kernel(x):
-    """Return cos(x) for |x| <= COS_LIMIT, branch-free (fdlibm's k_sin.c and k_cos.c)."""
+def _quadrant(x):
+    """Return (sin y, cos y, n) with x = n pi/2 + y, |y| <= pi/4 (fdlibm's kernels)."""
     t = x * _TWO_OVER_PI + _SHIFT
     n = t - _SHIFT
     y = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3
@@ -126,10 +126,25 @@ def cos_kernel(x):
     hz = 0.5 * z
     w = 1.0 - hz
     cos = w + (((1.0 - w) - hz) + z * r)
-    q = _bits(t)
+    return sin, cos, _bits(t)
+
+
+@_jit
+def cos_kernel(x):
+    """Return cos(x) for |x| <= COS_LIMIT, branch-free (fdlibm's k_sin.c and k_cos.c)."""
+    sin, cos, q = _quadrant(x)
     value = sin if q & 1 else cos
     # quadrants 1 and 2 negate: bit 1 of q + 1 is their sign
     return _float(_bits(value) ^ (((q + 1) & 2) << 62))
+
+
+@_jit
+def sin_kernel(x):
+    """Return sin(x) for |x| <= COS_LIMIT, branch-free."""
+    sin, cos, q = _quadrant(x)
+    value = cos if q & 1 else sin
+    # quadrants 2 and 3 negate: bit 1 of q is their sign
+    return _float(_bits(value) ^ ((q & 2) << 62))
 
 
 @_jit
@@ -146,3 +161,11 @@ def cos(x):
     if abs(x) <= COS_LIMIT:
         return cos_kernel(x)
     return math.cos(x)
+
+
+@_jit
+def sin(x):
+    """Return the sine of x: :func:`sin_kernel` within its range, else the C library's."""
+    if abs(x) <= COS_LIMIT:
+        return sin_kernel(x)
+    return math.sin(x)

@@ -57,9 +57,17 @@ def _check_range(mean: float, amplitude: float, margin: float) -> None:
 
 
 def _smoothstep_array(t: np.ndarray, duration: float) -> tuple[np.ndarray, ...]:
-    """Return :func:`_smoothstep` at every element of ``t``."""
-    rows = [_smoothstep(float(x), duration) for x in t]
-    return tuple(np.array(column) for column in zip(*rows))
+    """Return :func:`_smoothstep` at every element of ``t`` (its formulas, elementwise)."""
+    t = np.asarray(t, dtype=float)
+    if duration <= 0.0:
+        return np.ones_like(t), np.zeros_like(t), np.zeros_like(t)
+    x = t / duration
+    w = x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x)
+    w_dot = 30.0 * x * x * (1.0 - x) ** 2 / duration
+    w_ddot = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / duration ** 2
+    after, before = t >= duration, t <= 0.0
+    return (np.where(after, 1.0, np.where(before, 0.0, w)),
+            np.where(after | before, 0.0, w_dot), np.where(after | before, 0.0, w_ddot))
 
 
 class SinusoidReference:
