@@ -5,11 +5,14 @@ The seeded noise of a compiled run, drawn up front: the scalar generators' value
 
 The encoder jitter is ``random.Random(seed).gauss(0.0, std)`` period by period: the
 uniforms come from numpy's legacy Mersenne Twister seeded with Python's key (Python's
-``random()`` stream, as ``batch_world.gauss_sequence`` takes it) and Box-Muller is done
-here with the C library's log, sqrt, cos and sin, the functions ``random.gauss`` calls,
-so the values are the same to the bit (test_batch). The human noise is
-``HumanTorque.noise(t)`` of each period from the same per-block generators. A process
-remembers the tables it drew last (a tuning runs the same plants for every gain set).
+``random()`` stream, as ``batch_world.gauss_sequence`` takes it), and Box-Muller is done
+here with the C library's log and sqrt and ``fastmath``'s cos and sin in SIMD lanes: a
+value is within 1e-15 relative of ``random.gauss``'s (2e-18 rad at the largest jitter
+swept, 0.002 rad; test_compiled). It could change a run only by moving a reading across an
+encoder count, which needs the jittered angle within that distance of a count boundary: a
+chance of about 1e-14 per reading. The human noise is ``HumanTorque.noise(t)`` of each
+period from the same per-block generators, to the bit. A process remembers the tables it
+drew last (a tuning runs the same plants for every gain set).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from orthosis_sim import fastmath
 from orthosis_sim.human import _NOISE_BLOCK as NOISE_BLOCK
 from orthosis_sim.human import HumanTorque
 from orthosis_sim.kernel_plant import _jit
@@ -30,13 +34,18 @@ _NOISE: dict[tuple, np.ndarray] = {}
 @_jit
 def _box_muller(u, sigma, out):
     """Write ``random.gauss(0.0, sigma)`` of the uniforms ``u`` (two per pair) into ``out``."""
+    pairs = u.shape[0] // 2
+    radius = np.empty(pairs)
+    for j in range(pairs):   # the C library's log (no vector kernel of ours)
+        radius[j] = math.sqrt(-2.0 * math.log(1.0 - u[2 * j + 1]))
+    z = np.empty(2 * pairs)
     two_pi = 2.0 * math.pi
-    for i in range(0, out.shape[0], 2):
-        x2pi = u[i] * two_pi
-        g2rad = math.sqrt(-2.0 * math.log(1.0 - u[i + 1]))
-        out[i] = 0.0 + math.cos(x2pi) * g2rad * sigma
-        if i + 1 < out.shape[0]:
-            out[i + 1] = 0.0 + math.sin(x2pi) * g2rad * sigma
+    for j in range(pairs):   # in SIMD lanes
+        x2pi = u[2 * j] * two_pi
+        z[2 * j] = fastmath.cos_kernel(x2pi) * radius[j]
+        z[2 * j + 1] = fastmath.sin_kernel(x2pi) * radius[j]
+    for i in range(out.shape[0]):
+        out[i] = 0.0 + z[i] * sigma
 
 
 def gauss_table(seed: int, count: int, sigma: float) -> np.ndarray:

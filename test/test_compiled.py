@@ -207,11 +207,14 @@ def test_with_numba_the_compiled_loop_runs_silently(capsys):
 
 @needs_numba
 @pytest.mark.parametrize('seed', [0, 1, 77, 2 ** 32 + 5])
-def test_the_compiled_encoder_jitter_is_pythons_random_gauss_to_the_bit(seed):
+def test_the_compiled_encoder_jitter_is_pythons_random_gauss_to_1e15(seed):
+    # cos and sin of Box-Muller by fastmath's kernels: a few ulps, see kernel_noise
     rng = random.Random(seed)
-    for count in (1001, 1000):
-        want = [rng.gauss(0.0, 0.3) for _ in range(count)]
-        assert kernel_noise.gauss_table(seed, count, 0.3).tolist() == want
+    for count in (20001, 1000):
+        want = np.array([rng.gauss(0.0, 0.3) for _ in range(count)])
+        got = kernel_noise.gauss_table(seed, count, 0.3)
+        np.testing.assert_allclose(got, want, rtol=1e-15, atol=0.0)
+        assert np.mean(got == want) > 0.5
         rng.seed(seed)
 
 
