@@ -253,7 +253,7 @@ def write_rows(path: Path, header: list[str], rows: Sequence[dict]) -> None:
 
 def run_sweep(runs: Sequence[Run], axes: Sequence[str], out: Path, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True) -> dict[str, object]:
-    """Run what is not yet in ``out/results.csv`` and return counts and the rows."""
+    """Run what is not yet in ``out/results.csv`` and return counts and the rows (as text)."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / 'results.csv'
     header = columns(axes, runs)
@@ -271,8 +271,9 @@ def run_sweep(runs: Sequence[Run], axes: Sequence[str], out: Path, workers: int 
             arguments = [[runs[i].case for i in part] for part in parts]
             for k, metrics in submit_all(run_cases, arguments):
                 rows = [run_row(runs[i], i, m) for i, m in zip(parts[k], metrics)]
-                writer.writerows({key: _format(row.get(key)) for key in header}
-                                 for row in rows)
+                rows = [{key: _format(row.get(key)) for key in header}   # once, kept for the end
+                        for row in rows]
+                writer.writerows(rows)
                 stream.flush()
                 for i, row in zip(parts[k], rows):
                     done[i] = row
