@@ -276,6 +276,7 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
     u = np.zeros(runs)
     tau_ext = np.empty(runs)
     work = np.empty((WORK, runs))
+    sensed = np.empty((3, runs))
     Q = np.ascontiguousarray(P.T)
     knee = runs > 0 and (P[:, 10] != 0.0).any()
     limit = np.empty(runs)
@@ -358,6 +359,13 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
             velocity = estimate if (Cr[3] != 0.0 or not has_drive) else drive
             if Cr[26] != 0.0 and (Cr[3] != 0.0 or not has_drive):
                 filtered = z[r, 0]
+            sensed[0, r], sensed[1, r], sensed[2, r] = position, filtered, velocity
+        for r in range(runs):
+            # the law of every run, after every run's reading and estimate (their chains
+            # of dependent operations then overlap in the processor)
+            Cr = controls[r]
+            th = theta[r]
+            position, filtered, velocity = sensed[0, r], sensed[1, r], sensed[2, r]
             j = ref_index[r]
             ref_dot = refs[j, k, 1]
             ur, u_raw, saturated, e_dot, integral[r] = _law(
