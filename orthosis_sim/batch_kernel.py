@@ -8,9 +8,14 @@ is installed: the sensor (quantisation, jitter, the drive's window velocity), th
 filter, the velocity estimator (observer, Levant differentiator, difference), the NTSM and
 PID laws with the current limit, the plant of eq. (3) with stick-slip friction, end stops
 and the passive knee, and the human torque script, stepped period by period in compiled
-code. Every operation is the scalar Python code's, in its order, with no fast-math, so a
-run follows the scalar loop to rounding (test_batch and test_compiled compare them to
-1e-9 rad and 1e-9 A); the seeded noise is drawn up front by the scalar generators.
+code, a block of runs side by side (the plant's sub-steps in SIMD lanes,
+``kernel_plant``). Every operation is the scalar Python code's, in its order, with no
+fast-math flags; the plant's cosine and exponentials, the NTSM law's cosine and the
+references' sines and cosines are ``fastmath``'s kernels (within 1-2 ulp of the C
+library's), and the seeded noise is drawn up front (``kernel_noise``). So a run follows
+the scalar loop to rounding: test_batch and test_compiled hold it to 1e-9 rad and 1e-9 A,
+and the 20 s runs of the robustness sweep stay within 1e-14 rad and 1e-13 A of it
+(doc/sweeps.md). A run gives the same bits alone and in any block.
 
 The scalar Python core stays the reference: the controller node runs it, and without
 numba (or with ``ORTHOSIS_NUMBA=0``) the offline tools run on it too, slower, and say so

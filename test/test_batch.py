@@ -5,10 +5,14 @@ The batch simulator equals the scalar loop run by run, and each batch piece its 
 
 Two engines: the numpy arrays (no numba) do every operation of the scalar code in its
 order and equal it to the bit; the compiled loop (numba) does the same operations in the
-same order without fast-math, and is held to 1e-9 rad and 1e-9 A: it may call another
-build of the C library's cos/exp/pow than Python does, which changes a last bit, and the
-closed loop is stable, so such a difference stays at rounding level. What would break the
-tolerance is an encoder count or a stick-slip branch taken differently, a real divergence.
+same order without fast-math flags, and is held to 1e-9 rad and 1e-9 A: its cosines,
+sines and exponentials are ``fastmath``'s polynomial kernels, within 1-2 ulp of the C
+library's that Python calls (test_fastmath), and its encoder jitter is within 1e-15
+relative of random.gauss's, so a few last bits per period differ; the closed loop is
+stable, so such a difference stays at rounding level (1e-14 rad over a 20 s sweep run).
+What would break the tolerance is an encoder count or a stick-slip branch taken
+differently, a real divergence. A compiled run equals itself alone and in any batch, to
+the bit.
 """
 
 from dataclasses import replace

@@ -5,9 +5,10 @@ The compiled closed loop (``orthosis_sim.batch_kernel``) follows the scalar Pyth
 
 ``simulate`` runs compiled when numba is there; ``compiled=False`` runs the scalar loop
 that the controller node's core is. They are held to 1e-9 rad and 1e-9 A (test_batch says
-why that tolerance and not the bit); the pieces (plant sub-step, law, human torque) are
-compared one call at a time. Without numba, or with ORTHOSIS_NUMBA=0, everything still
-runs, and says so once on stderr.
+why that tolerance and not the bit); the pieces (plant sub-step alone and a block's in
+SIMD lanes, law, human torque, the noise tables) are compared one call at a time.
+Without numba, or with ORTHOSIS_NUMBA=0, everything still runs, and says so once on
+stderr.
 """
 
 from dataclasses import replace
