@@ -51,6 +51,8 @@ from orthosis_sim.human import raised_cosine_envelope
 from orthosis_sim.kernel_noise import noise_tables
 from orthosis_sim.kernel_plant import angle_limit
 from orthosis_sim.kernel_plant import substep_block
+from orthosis_sim.kernel_plant import substep_one
+from orthosis_sim.kernel_plant import VECTOR
 from orthosis_sim.kernel_plant import WORK
 from orthosis_sim.scenario import Scenario
 
@@ -130,18 +132,24 @@ def enabled() -> bool:
     return False
 
 
-def _jit(function):
-    """Compile ``function`` with numba when it is there (cached on disk), else leave it."""
+def _jit(function=None, inline='never'):
+    """Compile ``function`` with numba when it is there (cached on disk), else leave it.
+
+    ``inline='always'`` for what takes arrays in the loop: a call passing an array costs
+    its reference counting every time.
+    """
+    if function is None:
+        return lambda f: _jit(f, inline)
     if numba is None:
         return function
-    return numba.njit(cache=True, nogil=True, error_model='numpy')(function)
+    return numba.njit(cache=True, nogil=True, error_model='numpy', inline=inline)(function)
 
 
 _envelope = _jit(raised_cosine_envelope)
 """``human.raised_cosine_envelope``, compiled."""
 
 
-@_jit
+@_jit(inline='always')
 def _human(t, theta_dot, tau_a, H, W, r, windows, noise):
     """``HumanTorque.torque`` (tau_k + tau_d) of run r: ``W[r, :windows]``, noise ``noise``."""
     tau_k = 0.0
@@ -385,8 +393,15 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
             tau_ext[r] = plants[r][9] * ur + tau_human[r]
         # the plant over the period with the current and the human torque held: each
         # sub-step's RK4 of every run side by side, the stick-slip rules around it
-        for _ in range(substeps):
-            substep_block(theta, theta_dot, tau_ext, h, P, Q, knee, limit, work)
+        if runs >= VECTOR:
+            for _ in range(substeps):
+                substep_block(theta, theta_dot, tau_ext, h, P, Q, knee, limit, work)
+        else:
+            for r in range(runs):
+                th, v, tau, Pr = theta[r], theta_dot[r], tau_ext[r], plants[r]
+                for _ in range(substeps):
+                    th, v = substep_one(th, v, tau, h, Pr)
+                theta[r], theta_dot[r] = th, v
         t = (k + 1) * dt
         for r in range(runs):
             if not (math.isfinite(theta[r]) and math.isfinite(theta_dot[r])):

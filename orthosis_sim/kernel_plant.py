@@ -220,6 +220,24 @@ def _sliding(work, Q, r):
             & (work[STUCK, r] == 0.0))
 
 
+VECTOR = 4
+"""Runs from which a block takes the vector loops (an AVX2 register holds 4); fewer go one
+at a time (:func:`substep_one`, the same operations with the state in registers: lower
+latency, the same bits)."""
+
+
+@_jit
+def substep_one(th, v, tau_ext, h, P):
+    """Return one run's sub-step from (th, v) by ``_stick``, ``_rk4`` and ``_finish``."""
+    if P[11] != 0.0:
+        return _rk4(th, v, tau_ext, h, P)
+    stuck, sign = _stick(th, v, tau_ext, P)
+    if stuck:
+        return th, 0.0
+    th1, v1 = _rk4(th, v, tau_ext - P[3] * sign, h, P)
+    return _finish(th, v, th1, v1, sign, tau_ext, h, P)
+
+
 @_jit(inline='always')
 def substep_block(theta, theta_dot, tau_ext, h, P, Q, knee, limit, work):
     """

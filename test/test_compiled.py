@@ -117,6 +117,9 @@ def test_a_block_sub_step_equals_the_plant_run_by_run_and_alone():
             want = _make_substep(plant)(th, v, tau, 2.5e-4)
             assert got[r] == pytest.approx(want, abs=TOLERANCE, rel=1e-12)
             assert got[r] == _block_substep(P[first + r:first + r + 1], [(th, v, tau)])[0]
+            # a run on its own takes the scalar path (simulate): the same bits
+            assert got[r] == kernel_plant.substep_one(th, v, tau, 2.5e-4,
+                                                      tuple(P[first + r].tolist()))
 
 
 def _block_substep(P, states):
