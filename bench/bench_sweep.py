@@ -160,10 +160,11 @@ def tune_speed(workers: int, baseline_budget: int) -> dict:
     rows = {}
     for engine_name, budget in (('compiled', TUNE_BUDGET), ('numpy', baseline_budget)):
         spec = tune_spec(parse_spec({**data, 'budget': budget}, 'tune at scale', TUNE_KEYS))
-        with numpy_batch() if engine_name == 'numpy' else contextlib.nullcontext(), \
-                engine(workers, None) as submit_all:
+        with numpy_batch() if engine_name == 'numpy' else contextlib.nullcontext():
             start, cpu = time.perf_counter(), cpu_seconds()
-            result = tune(spec, submit_all, workers)
+            with engine(workers, None) as submit_all:
+                result = tune(spec, submit_all, workers)
+            # after the pool has ended: its workers' CPU time counts once they are reaped
             took, used = time.perf_counter() - start, cpu_seconds() - cpu
         rows[engine_name] = {'budget': budget, 'plants': result['tuning']['plants'],
                              'seconds': took, 'cpu_seconds': used,
