@@ -133,7 +133,8 @@ def enabled() -> bool:
 
 
 def _jit(function=None, inline='never'):
-    """Compile ``function`` with numba when it is there (cached on disk), else leave it.
+    """
+    Compile ``function`` with numba when it is there (cached on disk), else leave it.
 
     ``inline='always'`` for what takes arrays in the loop: a call passing an array costs
     its reference counting every time.
