@@ -134,12 +134,14 @@ def _run_compiled(cases: Sequence[Case], dt: float, substeps: int, n: int,
     refs, ref_index = _references(scenarios)
     tables = np.stack([batch_kernel.reference_table(ref, n, dt) for ref in refs])
     t = np.arange(n) * dt
+    kept = [name for name in batch_kernel.OUT if name in names
+            or (name in ('position', 'velocity') and {'e', 'e_dot', 's'} & set(names))]
     for first in range(0, len(cases), BLOCK):
         block = cases[first:first + BLOCK]
         controllers = [c.controller() for c in block]
         index = ref_index[first:first + BLOCK]
         rows = batch_kernel.simulate_block([(c.scenario, ctl) for c, ctl in
-                                            zip(block, controllers)], tables, index, n)
+                                            zip(block, controllers)], tables, index, n, kept)
         if rows is None:  # a value went non-finite: the scalar loop raises what it raises
             for c in block:
                 alone = simulate(c.scenario, c.law, c.gains, c.duration, c.settings,
@@ -148,7 +150,7 @@ def _run_compiled(cases: Sequence[Case], dt: float, substeps: int, n: int,
                                 {name: alone.series[name] for name in SERIES if name in names})
             continue
         for r, (case, controller) in enumerate(zip(block, controllers)):
-            cols = dict(zip(batch_kernel.OUT, rows[r]))
+            cols = dict(zip(kept, rows[r]))
             cols.update(zip(_REFERENCE, tables[index[r]].T))
             cols['t'] = t
             yield _result(case, controller, cols, names)

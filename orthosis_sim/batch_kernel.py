@@ -263,15 +263,17 @@ def _sensor_row(S, r):
 
 @_jit
 def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_noise,
-        human_noise, refs, ref_index, out):
+        human_noise, refs, ref_index, out, slot):
     """
     Run ``n`` control periods of a block of runs, stepped together, into ``out``.
 
     Row r of ``P``, ``S``, ``C``, ``H`` holds run r's constants, ``W[r, :windows[r]]`` its
     effort windows, ``sensor_noise[r, k]`` and ``human_noise[r, k]`` its encoder jitter and
     human noise of period k, ``refs[ref_index[r], k]`` its reference sample at t_k;
-    ``out[r, c, k]`` gets column c (``OUT``) of period k. The runs are independent:
-    stepping them side by side only lets the processor overlap their arithmetic. Returns
+    ``out[r, slot[c], k]`` gets series c of ``OUT`` at period k (none when ``slot[c]`` < 0:
+    a sweep keeps three of the eight, and writing less memory is faster). The runs are
+    independent: stepping them side by side only lets the processor overlap their
+    arithmetic. Returns
     the periods done, or ``FAILED`` when a value went non-finite.
     """
     runs = P.shape[0]
@@ -386,9 +388,11 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
                 filtered, velocity, refs[j, k, 0], ref_dot, refs[j, k, 2], dt, Cr, integral[r])
             applied[r] = ur
             u[r] = ur
-            out[r, 0, k], out[r, 1, k], out[r, 2, k] = th, theta_dot[r], position
-            out[r, 3, k], out[r, 4, k], out[r, 5, k] = ref_dot - e_dot, ur, u_raw
-            out[r, 6, k], out[r, 7, k] = 1.0 if saturated else 0.0, tau_human[r]
+            for c, value in ((0, th), (1, theta_dot[r]), (2, position), (3, ref_dot - e_dot),
+                             (4, ur), (5, u_raw), (6, 1.0 if saturated else 0.0),
+                             (7, tau_human[r])):
+                if slot[c] >= 0:
+                    out[r, slot[c], k] = value
             if not (math.isfinite(theta_dot[r]) and math.isfinite(tau_human[r])):
                 return FAILED
             tau_ext[r] = plants[r][9] * ur + tau_human[r]
@@ -549,9 +553,10 @@ def pack(scenario: Scenario, controller: Controller) -> tuple[np.ndarray, ...]:
 
 
 def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarray,
-                   ref_index: Sequence[int], n: int) -> np.ndarray | None:
+                   ref_index: Sequence[int], n: int,
+                   names: Sequence[str] = OUT) -> np.ndarray | None:
     """
-    Return the series (runs x 8 x n, rows ``OUT``) of runs that share period and sub-steps.
+    Return the series ``names`` of runs that share period and sub-steps (runs x names x n).
 
     ``items`` are (scenario, controller) pairs, ``refs[ref_index[r]]`` run r's reference
     table (``reference_table``). None if a value went non-finite in some run.
@@ -572,10 +577,11 @@ def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarra
         if human is not None:
             noise[r] = human
     first = items[0][0]
-    out = np.empty((runs, len(OUT), n))
+    out = np.empty((runs, len(names), n))
+    slot = np.array([names.index(name) if name in names else -1 for name in OUT])
     done = run(n, float(first.control_period), int(first.substeps),
                np.array([float(s.initial_theta) for s, _ in items]),
                np.array([float(s.initial_theta_dot) for s, _ in items]),
                *(np.stack([p[i] for p in packs]) for i in range(4)), windows, counts,
-               sensor_noise, noise, refs, np.asarray(ref_index, dtype=np.int64), out)
+               sensor_noise, noise, refs, np.asarray(ref_index, dtype=np.int64), out, slot)
     return out if done == n else None
