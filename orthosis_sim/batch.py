@@ -35,13 +35,13 @@ from orthosis_sim.closed_loop import simulate
 from orthosis_sim.closed_loop import surface_gains
 from orthosis_sim.scenario import Scenario
 
-METRIC_SERIES = ('t', 'theta', 'theta_dot', 'theta_d', 'theta_d_dot', 'e', 'e_dot', 's', 'u')
+METRIC_SERIES = ('t', 'theta', 'theta_dot', 'theta_d', 'theta_d_dot', 'u')
 """The series ``SimResult.metrics`` reads; the default of ``simulate_batch``."""
 _PER_RUN = ('theta', 'theta_dot', 'position', 'velocity', 'u', 'u_raw', 'saturated',
             'tau_human')
 _NEEDED = ('theta', 'theta_dot', 'position', 'velocity', 'u')
 _REFERENCE = ('theta_d', 'theta_d_dot', 'theta_d_ddot')
-BLOCK = 16
+BLOCK = 48
 """Runs the compiled loop steps side by side (their arithmetic overlaps in the processor)."""
 
 
@@ -134,12 +134,14 @@ def _run_compiled(cases: Sequence[Case], dt: float, substeps: int, n: int,
     refs, ref_index = _references(scenarios)
     tables = np.stack([batch_kernel.reference_table(ref, n, dt) for ref in refs])
     t = np.arange(n) * dt
+    kept = [name for name in batch_kernel.OUT if name in names
+            or (name in ('position', 'velocity') and {'e', 'e_dot', 's'} & set(names))]
     for first in range(0, len(cases), BLOCK):
         block = cases[first:first + BLOCK]
         controllers = [c.controller() for c in block]
         index = ref_index[first:first + BLOCK]
         rows = batch_kernel.simulate_block([(c.scenario, ctl) for c, ctl in
-                                            zip(block, controllers)], tables, index, n)
+                                            zip(block, controllers)], tables, index, n, kept)
         if rows is None:  # a value went non-finite: the scalar loop raises what it raises
             for c in block:
                 alone = simulate(c.scenario, c.law, c.gains, c.duration, c.settings,
@@ -148,7 +150,7 @@ def _run_compiled(cases: Sequence[Case], dt: float, substeps: int, n: int,
                                 {name: alone.series[name] for name in SERIES if name in names})
             continue
         for r, (case, controller) in enumerate(zip(block, controllers)):
-            cols = dict(zip(batch_kernel.OUT, rows[r].T))
+            cols = dict(zip(kept, rows[r]))
             cols.update(zip(_REFERENCE, tables[index[r]].T))
             cols['t'] = t
             yield _result(case, controller, cols, names)
@@ -157,10 +159,11 @@ def _run_compiled(cases: Sequence[Case], dt: float, substeps: int, n: int,
 def _result(case: Case, controller: Controller, cols: dict,
             names: tuple[str, ...]) -> SimResult:
     """Return the ``SimResult`` of one run's recorded columns (``s`` and the errors added)."""
-    cols['e'] = cols['theta_d'] - cols['position']
-    cols['e_dot'] = cols['theta_d_dot'] - cols['velocity']
-    g = surface_gains(dict(case.gains))
-    cols['s'] = sliding_variable(cols['e'], cols['e_dot'], g['alpha_s'], g['gamma_s'])
+    if {'e', 'e_dot', 's'} & set(names):
+        cols['e'] = cols['theta_d'] - cols['position']
+        cols['e_dot'] = cols['theta_d_dot'] - cols['velocity']
+        g = surface_gains(dict(case.gains))
+        cols['s'] = sliding_variable(cols['e'], cols['e_dot'], g['alpha_s'], g['gamma_s'])
     return SimResult(case.scenario, case.law, dict(controller.law.gains),
                      {name: cols[name] for name in SERIES if name in names})
 

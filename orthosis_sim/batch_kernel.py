@@ -8,9 +8,14 @@ is installed: the sensor (quantisation, jitter, the drive's window velocity), th
 filter, the velocity estimator (observer, Levant differentiator, difference), the NTSM and
 PID laws with the current limit, the plant of eq. (3) with stick-slip friction, end stops
 and the passive knee, and the human torque script, stepped period by period in compiled
-code. Every operation is the scalar Python code's, in its order, with no fast-math, so a
-run follows the scalar loop to rounding (test_batch and test_compiled compare them to
-1e-9 rad and 1e-9 A); the seeded noise is drawn up front by the scalar generators.
+code, a block of runs side by side (the plant's sub-steps in SIMD lanes,
+``kernel_plant``). Every operation is the scalar Python code's, in its order, with no
+fast-math flags; the plant's cosine and exponentials, the NTSM law's cosine and the
+references' sines and cosines are ``fastmath``'s kernels (within 1-2 ulp of the C
+library's), and the seeded noise is drawn up front (``kernel_noise``). So a run follows
+the scalar loop to rounding: test_batch and test_compiled hold it to 1e-9 rad and 1e-9 A,
+and the 20 s runs of the robustness sweep stay within 1e-14 rad and 1e-13 A of it
+(doc/sweeps.md). A run gives the same bits alone and in any block.
 
 The scalar Python core stays the reference: the controller node runs it, and without
 numba (or with ``ORTHOSIS_NUMBA=0``) the offline tools run on it too, slower, and say so
@@ -41,9 +46,14 @@ from orthosis_ntsm.core.reference import MultisineReference
 from orthosis_ntsm.core.reference import SampledReference
 from orthosis_ntsm.core.velocity import DisturbanceObserver
 from orthosis_ntsm.core.velocity import LevantDifferentiator
-from orthosis_sim.batch_world import gauss_sequence
-from orthosis_sim.batch_world import human_noise
+from orthosis_sim import fastmath
 from orthosis_sim.human import raised_cosine_envelope
+from orthosis_sim.kernel_noise import noise_tables
+from orthosis_sim.kernel_plant import angle_limit
+from orthosis_sim.kernel_plant import substep_block
+from orthosis_sim.kernel_plant import substep_one
+from orthosis_sim.kernel_plant import VECTOR
+from orthosis_sim.kernel_plant import WORK
 from orthosis_sim.scenario import Scenario
 
 ENV = 'ORTHOSIS_NUMBA'
@@ -66,7 +76,7 @@ estimate. ``delta``: the boundary layer in force (at least the sensor's)."""
 HUMAN = ('has_windows', 'on_actuator', 'torque_scale', 'velocity_scale', 'constant',
          'amplitude', 'frequency', 'phase', 'noisy')
 OUT = ('theta', 'theta_dot', 'position', 'velocity', 'u', 'u_raw', 'saturated', 'tau_human')
-"""The columns :func:`run` writes, one row per control period."""
+"""The series :func:`run` writes, one value per control period each."""
 NTSM_GAINS = tuple(spec.name for spec in NTSM_PARAMS)
 """The NTSM gains, from the one table (``CONTROL`` places each by name)."""
 FAILED = -1
@@ -122,65 +132,37 @@ def enabled() -> bool:
     return False
 
 
-def _jit(function):
-    """Compile ``function`` with numba when it is there (cached on disk), else leave it."""
+def _jit(function=None, inline='never'):
+    """
+    Compile ``function`` with numba when it is there (cached on disk), else leave it.
+
+    ``inline='always'`` for what takes arrays in the loop: a call passing an array costs
+    its reference counting every time.
+    """
+    if function is None:
+        return lambda f: _jit(f, inline)
     if numba is None:
         return function
-    return numba.njit(cache=True, nogil=True, error_model='numpy')(function)
-
-
-@_jit
-def _torque(th, v, base, P):
-    """Net torque except Coulomb friction at (th, v); ``base`` = tau_ext - friction."""
-    tau = base + P[1] * math.cos(th) - P[2] * v
-    if P[10] != 0.0:
-        tau += (P[12] * math.exp(-P[13] * th) - P[14] * math.exp(P[15] * th)
-                + P[16] * math.exp(-P[17] * th) + P[18] - P[19] * v)
-    if th < P[5]:
-        stop = P[7] * (P[5] - th) - P[8] * v
-        if stop > 0.0:
-            tau += stop
-    elif th > P[6]:
-        stop = -P[7] * (th - P[6]) - P[8] * v
-        if stop < 0.0:
-            tau += stop
-    return tau
-
-
-@_jit
-def _rk4(th, v, base, h, P):
-    """One classical RK4 step of (th, v) with constant ``base`` torque."""
-    inv_j = P[0]
-    k1v = _torque(th, v, base, P) * inv_j
-    hh = 0.5 * h
-    v2 = v + hh * k1v
-    k2v = _torque(th + hh * v, v2, base, P) * inv_j
-    v3 = v + hh * k2v
-    k3v = _torque(th + hh * v2, v3, base, P) * inv_j
-    v4 = v + h * k3v
-    k4v = _torque(th + h * v3, v4, base, P) * inv_j
-    return (th + h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0,
-            v + h * (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0)
+    return numba.njit(cache=True, nogil=True, error_model='numpy', inline=inline)(function)
 
 
 _envelope = _jit(raised_cosine_envelope)
 """``human.raised_cosine_envelope``, compiled."""
 
 
-@_jit
-def _human(t, theta_dot, tau_a, H, W, noise):
-    """``HumanTorque.torque`` summed to tau_k + tau_d; ``noise`` = its noise at ``t``."""
+@_jit(inline='always')
+def _human(t, theta_dot, tau_a, H, W, r, windows, noise):
+    """``HumanTorque.torque`` (tau_k + tau_d) of run r: ``W[r, :windows]``, noise ``noise``."""
     tau_k = 0.0
     tau_d = 0.0
     if H[0] != 0.0:
-        if H[1] != 0.0:
-            direction = math.tanh(tau_a / H[2])
-        else:
-            direction = math.tanh(theta_dot / H[3])
-        for w in range(W.shape[0]):
-            if W[w, 0] < t < W[w, 1]:
-                value = W[w, 3] * _envelope(t, W[w, 0], W[w, 1], W[w, 2]) * direction
-                if W[w, 4] != 0.0:
+        direction = math.nan   # tanh only when a window is open (most periods have none)
+        for w in range(windows):
+            if W[r, w, 0] < t < W[r, w, 1]:
+                if math.isnan(direction):
+                    direction = math.tanh(tau_a / H[2] if H[1] != 0.0 else theta_dot / H[3])
+                value = W[r, w, 3] * _envelope(t, W[r, w, 0], W[r, w, 1], W[r, w, 2]) * direction
+                if W[r, w, 4] != 0.0:
                     tau_k += value
                 else:
                     tau_d += value
@@ -226,7 +208,7 @@ def _law(theta, velocity, theta_d, theta_d_dot, theta_d_ddot, dt, C, integral):
     if C[9] != 0.0:
         abs_e_dot = abs(e_dot)
         s = e + C[10] * math.copysign(_power(abs_e_dot, C[11]), e_dot)
-        p = C[15] + C[16] * abs(math.cos(theta)) + C[17] * abs(velocity)
+        p = C[15] + C[16] * abs(fastmath.cos(theta)) + C[17] * abs(velocity)
         switching = (C[13] * _power(abs(s), C[14]) + p + abs(theta_d_ddot)
                      + C[21] * _power(abs_e_dot, C[22]) + C[18])
         delta = C[20]
@@ -280,74 +262,18 @@ def _sensor_row(S, r):
 
 
 @_jit
-def _rk4_block(th, v, base, h, plants, kv, out_th, out_v):
-    """``_rk4`` of every run, one stage of all runs after the other (they overlap)."""
-    runs = th.shape[0]
-    hh = 0.5 * h
-    for r in range(runs):
-        P = plants[r]
-        kv[0, r] = _torque(th[r], v[r], base[r], P) * P[0]
-    for r in range(runs):
-        P = plants[r]
-        kv[1, r] = _torque(th[r] + hh * v[r], v[r] + hh * kv[0, r], base[r], P) * P[0]
-    for r in range(runs):
-        P = plants[r]
-        v2 = v[r] + hh * kv[0, r]
-        kv[2, r] = _torque(th[r] + hh * v2, v[r] + hh * kv[1, r], base[r], P) * P[0]
-    for r in range(runs):
-        P = plants[r]
-        v3 = v[r] + hh * kv[1, r]
-        kv[3, r] = _torque(th[r] + h * v3, v[r] + h * kv[2, r], base[r], P) * P[0]
-    for r in range(runs):
-        v2 = v[r] + hh * kv[0, r]
-        v3 = v[r] + hh * kv[1, r]
-        v4 = v[r] + h * kv[2, r]
-        out_th[r] = th[r] + h * (v[r] + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
-        out_v[r] = v[r] + h * (kv[0, r] + 2.0 * kv[1, r] + 2.0 * kv[2, r] + kv[3, r]) / 6.0
-
-
-@_jit
-def _stick(th, v, tau_ext, P):
-    """Return a sub-step's start: (stuck at rest, friction sign), as the plant decides them."""
-    if v == 0.0:
-        net = _torque(th, 0.0, tau_ext, P)
-        if -P[4] <= net <= P[4]:
-            return True, 0.0
-        return False, 1.0 if net > 0.0 else -1.0
-    return False, 1.0 if v > 0.0 else -1.0
-
-
-@_jit
-def _finish(th, v, th1, v1, sign, tau_ext, h, P):
-    """Return a sub-step's end after its RK4 step (th1, v1): the plant's reversal rules."""
-    if v1 * sign >= 0.0:
-        return th1, v1
-    if v == 0.0:
-        return th, 0.0
-    ks, stiction = P[3], P[4]
-    frac = v / (v - v1)
-    thc, _ = _rk4(th, v, tau_ext - ks * sign, h * frac, P)
-    net = _torque(thc, 0.0, tau_ext, P)
-    if -stiction <= net <= stiction:
-        return thc, 0.0
-    sign = 1.0 if net > 0.0 else -1.0
-    th2, v2 = _rk4(thc, 0.0, tau_ext - ks * sign, h * (1.0 - frac), P)
-    if v2 * sign < 0.0:
-        return th2, 0.0
-    return th2, v2
-
-
-@_jit
 def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_noise,
-        human_noise, refs, ref_index, out):
+        human_noise, refs, ref_index, out, slot):
     """
     Run ``n`` control periods of a block of runs, stepped together, into ``out``.
 
     Row r of ``P``, ``S``, ``C``, ``H`` holds run r's constants, ``W[r, :windows[r]]`` its
     effort windows, ``sensor_noise[r, k]`` and ``human_noise[r, k]`` its encoder jitter and
     human noise of period k, ``refs[ref_index[r], k]`` its reference sample at t_k;
-    ``out[r, k]`` gets its row of period k (columns ``OUT``). The runs are independent:
-    stepping them side by side only lets the processor overlap their arithmetic. Returns
+    ``out[r, slot[c], k]`` gets series c of ``OUT`` at period k (none when ``slot[c]`` < 0:
+    a sweep keeps three of the eight, and writing less memory is faster). The runs are
+    independent: stepping them side by side only lets the processor overlap their
+    arithmetic. Returns
     the periods done, or ``FAILED`` when a value went non-finite.
     """
     runs = P.shape[0]
@@ -365,19 +291,20 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
     tau_human = np.empty(runs)
     u = np.zeros(runs)
     tau_ext = np.empty(runs)
-    sign = np.empty(runs)
-    stuck = np.zeros(runs, dtype=np.bool_)
-    th1 = np.empty(runs)
-    v1 = np.empty(runs)
-    base = np.empty(runs)
-    kv = np.empty((4, runs))
+    work = np.empty((WORK, runs))
+    sensed = np.empty((3, runs))
+    Q = np.ascontiguousarray(P.T)
+    knee = runs > 0 and (P[:, 10] != 0.0).any()
+    limit = np.empty(runs)
+    for r in range(runs):
+        limit[r] = angle_limit(P[r])
     h = dt / substeps
     plants = [_plant_row(P, r) for r in range(runs)]
     controls = [_control_row(C, r) for r in range(runs)]
     humans = [_human_row(H, r) for r in range(runs)]
     sensors = [_sensor_row(S, r) for r in range(runs)]
     for r in range(runs):
-        tau_human[r] = _human(0.0, theta_dot[r], 0.0, humans[r], W[r, :windows[r]],
+        tau_human[r] = _human(0.0, theta_dot[r], 0.0, humans[r], W, r, windows[r],
                               human_noise[r, 0])
     for k in range(n):
         for r in range(runs):
@@ -397,13 +324,14 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
                 if has_drive:
                     size = int(Sr[4]) + 1
                     history[r, head[r]] = position
-                    head[r] = (head[r] + 1) % size
+                    head[r] = head[r] + 1 if head[r] + 1 < size else 0
                     if count[r] < size:
                         count[r] += 1
                     if count[r] < 2:
                         drive = 0.0 * position
                     else:
-                        oldest = history[r, (head[r] - count[r] + size) % size]
+                        i = head[r] - count[r]
+                        oldest = history[r, i + size if i < 0 else i]
                         drive = (position - oldest) / ((count[r] - 1) * Sr[5])
             if not math.isfinite(position):
                 return FAILED
@@ -417,74 +345,74 @@ def run(n, dt, substeps, theta0, theta_dot0, P, S, C, H, W, windows, sensor_nois
             if Cr[3] != 0.0 or not has_drive:
                 angle = position if Cr[2] != 0.0 else filtered
                 kind = Cr[1]
-                zr = z[r]
                 if kind == 2.0:
                     if k == 0:
                         last[r] = angle
-                        zr[1] = 0.0 * angle
+                        z[r, 1] = 0.0 * angle
                     else:
                         raw = (angle - last[r]) / dt
                         last[r] = angle
-                        zr[1] = zr[1] + Cr[5] * (raw - zr[1])
+                        z[r, 1] = z[r, 1] + Cr[5] * (raw - z[r, 1])
                 elif k == 0:
-                    zr[0], zr[1], zr[2] = angle, 0.0 * angle, 0.0 * angle
+                    z[r, 0], z[r, 1], z[r, 2] = angle, 0.0 * angle, 0.0 * angle
                 elif kind == 1.0:
-                    z0, z1, z2 = zr[0], zr[1], zr[2]
+                    z0, z1, z2 = z[r, 0], z[r, 1], z[r, 2]
                     d0 = z0 - angle
                     w0 = z1 - Cr[7] * np.cbrt(d0 * d0) * np.sign(d0)
                     d1 = z1 - w0
                     w1 = z2 - Cr[6] * np.sqrt(np.abs(d1)) * np.sign(d1)
-                    zr[0], zr[1] = z0 + dt * w0, z1 + dt * w1
-                    zr[2] = z2 - dt * Cr[5] * np.sign(z2 - w1)
+                    z[r, 0], z[r, 1] = z0 + dt * w0, z1 + dt * w1
+                    z[r, 2] = z2 - dt * Cr[5] * np.sign(z2 - w1)
                 else:
-                    accel = Cr[5] * applied[r] + zr[2]
-                    z0 = zr[0] + dt * zr[1] + 0.5 * dt * dt * accel
-                    z1 = zr[1] + dt * accel
+                    z0, z1, z2 = z[r, 0], z[r, 1], z[r, 2]
+                    accel = Cr[5] * applied[r] + z2
+                    z0 = z0 + dt * z1 + 0.5 * dt * dt * accel
+                    z1 = z1 + dt * accel
                     res = angle - z0
-                    zr[0], zr[1], zr[2] = z0 + Cr[6] * res, z1 + Cr[7] * res, zr[2] + Cr[8] * res
-                estimate = zr[1]
+                    z[r, 0], z[r, 1] = z0 + Cr[6] * res, z1 + Cr[7] * res
+                    z[r, 2] = z2 + Cr[8] * res
+                estimate = z[r, 1]
             velocity = estimate if (Cr[3] != 0.0 or not has_drive) else drive
             if Cr[26] != 0.0 and (Cr[3] != 0.0 or not has_drive):
                 filtered = z[r, 0]
-            ref = refs[ref_index[r], k]
+            sensed[0, r], sensed[1, r], sensed[2, r] = position, filtered, velocity
+        for r in range(runs):
+            # the law of every run, after every run's reading and estimate (their chains
+            # of dependent operations then overlap in the processor)
+            Cr = controls[r]
+            th = theta[r]
+            position, filtered, velocity = sensed[0, r], sensed[1, r], sensed[2, r]
+            j = ref_index[r]
+            ref_dot = refs[j, k, 1]
             ur, u_raw, saturated, e_dot, integral[r] = _law(
-                filtered, velocity, ref[0], ref[1], ref[2], dt, Cr, integral[r])
+                filtered, velocity, refs[j, k, 0], ref_dot, refs[j, k, 2], dt, Cr, integral[r])
             applied[r] = ur
             u[r] = ur
-            row = out[r, k]
-            row[0], row[1], row[2] = th, theta_dot[r], position
-            row[3], row[4], row[5] = ref[1] - e_dot, ur, u_raw
-            row[6], row[7] = 1.0 if saturated else 0.0, tau_human[r]
+            for c, value in ((0, th), (1, theta_dot[r]), (2, position), (3, ref_dot - e_dot),
+                             (4, ur), (5, u_raw), (6, 1.0 if saturated else 0.0),
+                             (7, tau_human[r])):
+                if slot[c] >= 0:
+                    out[r, slot[c], k] = value
             if not (math.isfinite(theta_dot[r]) and math.isfinite(tau_human[r])):
                 return FAILED
             tau_ext[r] = plants[r][9] * ur + tau_human[r]
         # the plant over the period with the current and the human torque held: each
         # sub-step's RK4 of every run side by side, the stick-slip rules around it
-        for _ in range(substeps):
+        if runs >= VECTOR:
+            for _ in range(substeps):
+                substep_block(theta, theta_dot, tau_ext, h, P, Q, knee, limit, work)
+        else:
             for r in range(runs):
-                Pr = plants[r]
-                if Pr[11] != 0.0:
-                    stuck[r], sign[r] = False, 0.0
-                    base[r] = tau_ext[r]
-                else:
-                    stuck[r], sign[r] = _stick(theta[r], theta_dot[r], tau_ext[r], Pr)
-                    base[r] = tau_ext[r] - Pr[3] * sign[r]
-            _rk4_block(theta, theta_dot, base, h, plants, kv, th1, v1)
-            for r in range(runs):
-                Pr = plants[r]
-                if Pr[11] != 0.0:
-                    theta[r], theta_dot[r] = th1[r], v1[r]
-                elif stuck[r]:
-                    theta_dot[r] = 0.0
-                else:
-                    theta[r], theta_dot[r] = _finish(theta[r], theta_dot[r], th1[r], v1[r],
-                                                     sign[r], tau_ext[r], h, Pr)
+                th, v, tau, Pr = theta[r], theta_dot[r], tau_ext[r], plants[r]
+                for _ in range(substeps):
+                    th, v = substep_one(th, v, tau, h, Pr)
+                theta[r], theta_dot[r] = th, v
         t = (k + 1) * dt
         for r in range(runs):
             if not (math.isfinite(theta[r]) and math.isfinite(theta_dot[r])):
                 return FAILED
-            tau_human[r] = _human(t, theta_dot[r], plants[r][9] * u[r], humans[r],
-                                  W[r, :windows[r]], human_noise[r, k + 1])
+            tau_human[r] = _human(t, theta_dot[r], plants[r][9] * u[r], humans[r], W, r,
+                                  windows[r], human_noise[r, k + 1])
     return n
 
 
@@ -498,7 +426,7 @@ def _sample(t, R, terms):
     w, w_dot, w_ddot = _smoothstep(t, R[3])
     omega = R[2]
     if terms.shape[0] == 0:
-        sin, cos = math.sin(omega * t), math.cos(omega * t)
+        sin, cos = fastmath.sin(omega * t), fastmath.cos(omega * t)
         a = R[1]
         y, y_dot, y_ddot = a * sin, a * omega * cos, -a * omega * omega * sin
     else:
@@ -506,9 +434,9 @@ def _sample(t, R, terms):
         for i in range(terms.shape[0]):
             k = terms[i, 0]
             arg = k * omega * t + terms[i, 1]
-            sin = math.sin(arg)
+            sin = fastmath.sin(arg)
             y += sin / k
-            y_dot += math.cos(arg)
+            y_dot += fastmath.cos(arg)
             y_ddot -= k * sin
         c = R[4]
         y, y_dot, y_ddot = c * y, c * omega * y_dot, c * omega * omega * y_ddot
@@ -517,9 +445,40 @@ def _sample(t, R, terms):
 
 
 @_jit
+def _multisine_samples(n, dt, R, terms, out):
+    """``_sample(k dt)`` of a multisine for k < n into ``out``, a term at a time (vectorised)."""
+    omega, c = R[2], R[4]
+    y, y_dot, y_ddot = np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(terms.shape[0]):
+        k, phase = terms[i, 0], terms[i, 1]
+        if abs(k * omega * ((n - 1) * dt)) + abs(phase) <= fastmath.COS_LIMIT:
+            for j in range(n):
+                arg = k * omega * (j * dt) + phase
+                sin = fastmath.sin_kernel(arg)
+                y[j] += sin / k
+                y_dot[j] += fastmath.cos_kernel(arg)
+                y_ddot[j] -= k * sin
+        else:
+            for j in range(n):
+                arg = k * omega * (j * dt) + phase
+                sin = fastmath.sin(arg)
+                y[j] += sin / k
+                y_dot[j] += fastmath.cos(arg)
+                y_ddot[j] -= k * sin
+    for j in range(n):
+        w, w_dot, w_ddot = _smoothstep(j * dt, R[3])
+        a, b, e = c * y[j], c * omega * y_dot[j], c * omega * omega * y_ddot[j]
+        out[j, 0], out[j, 1] = R[0] + w * a, w_dot * a + w * b
+        out[j, 2] = w_ddot * a + 2.0 * w_dot * b + w * e
+
+
+@_jit
 def reference_samples(n, dt, R, terms, period):
     """Return ``reference.sample(k dt)`` for k < n (n x 3); ``period`` > 0: SampledReference."""
     out = np.empty((n, 3))
+    if period <= 0.0 and terms.shape[0] > 0:
+        _multisine_samples(n, dt, R, terms, out)
+        return out
     for k in range(n):
         t = k * dt
         if period > 0.0:
@@ -593,41 +552,11 @@ def pack(scenario: Scenario, controller: Controller) -> tuple[np.ndarray, ...]:
     return plant, sensor, control, human, windows
 
 
-_NOISE: dict[tuple, np.ndarray] = {}
-NOISE_KEPT = 64
-"""Noise tables a process remembers: a tuning draws the same plants' for every gain set."""
-
-
-def _kept(key: tuple, draw) -> np.ndarray:
-    """Return the table of ``key``, drawn by ``draw()`` the first time (read-only)."""
-    table = _NOISE.get(key)
-    if table is None:
-        if len(_NOISE) >= NOISE_KEPT:
-            _NOISE.clear()
-        table = _NOISE[key] = draw()
-        table.flags.writeable = False
-    return table
-
-
-def noise_tables(scenario: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Return the encoder jitter and the human noise of periods 0..n (the scalar draws)."""
-    enc, human = scenario.encoder, scenario.human
-    sensor = np.zeros(n + 1)
-    if enc.noise_std and not enc.ideal:
-        sensor = _kept(('encoder', enc.seed, n, enc.noise_std),
-                       lambda: gauss_sequence(enc.seed, n + 1, enc.noise_std))
-    noise = np.zeros(n + 1)
-    if human.noise_std != 0.0:
-        dt = scenario.control_period
-        noise = _kept(('human', human.noise_seed, human.noise_std, human.noise_period, n, dt),
-                      lambda: human_noise(human, np.arange(n + 1) * dt))
-    return sensor, noise
-
-
 def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarray,
-                   ref_index: Sequence[int], n: int) -> np.ndarray | None:
+                   ref_index: Sequence[int], n: int,
+                   names: Sequence[str] = OUT) -> np.ndarray | None:
     """
-    Return the rows (runs x n x 8, columns ``OUT``) of runs that share period and sub-steps.
+    Return the series ``names`` of runs that share period and sub-steps (runs x names x n).
 
     ``items`` are (scenario, controller) pairs, ``refs[ref_index[r]]`` run r's reference
     table (``reference_table``). None if a value went non-finite in some run.
@@ -642,12 +571,17 @@ def simulate_block(items: Sequence[tuple[Scenario, Controller]], refs: np.ndarra
     for r, ((scenario, _), p) in enumerate(zip(items, packs)):
         counts[r] = len(p[4])
         windows[r, :counts[r]] = p[4]
-        sensor_noise[r], noise[r] = noise_tables(scenario, n)
+        jitter, human = noise_tables(scenario, n)
+        if jitter is not None:
+            sensor_noise[r] = jitter
+        if human is not None:
+            noise[r] = human
     first = items[0][0]
-    out = np.empty((runs, n, len(OUT)))
+    out = np.empty((runs, len(names), n))
+    slot = np.array([names.index(name) if name in names else -1 for name in OUT])
     done = run(n, float(first.control_period), int(first.substeps),
                np.array([float(s.initial_theta) for s, _ in items]),
                np.array([float(s.initial_theta_dot) for s, _ in items]),
                *(np.stack([p[i] for p in packs]) for i in range(4)), windows, counts,
-               sensor_noise, noise, refs, np.asarray(ref_index, dtype=np.int64), out)
+               sensor_noise, noise, refs, np.asarray(ref_index, dtype=np.int64), out, slot)
     return out if done == n else None

@@ -5,9 +5,10 @@ The compiled closed loop (``orthosis_sim.batch_kernel``) follows the scalar Pyth
 
 ``simulate`` runs compiled when numba is there; ``compiled=False`` runs the scalar loop
 that the controller node's core is. They are held to 1e-9 rad and 1e-9 A (test_batch says
-why that tolerance and not the bit); the pieces (plant sub-step, law, human torque) are
-compared one call at a time. Without numba, or with ORTHOSIS_NUMBA=0, everything still
-runs, and says so once on stderr.
+why that tolerance and not the bit); the pieces (plant sub-step alone and a block's in
+SIMD lanes, law, human torque, the noise tables) are compared one call at a time.
+Without numba, or with ORTHOSIS_NUMBA=0, everything still runs, and says so once on
+stderr.
 """
 
 from dataclasses import replace
@@ -21,6 +22,8 @@ import sys
 import numpy as np
 from orthosis_ntsm.core.controllers import Controller
 from orthosis_sim import batch_kernel
+from orthosis_sim import kernel_noise
+from orthosis_sim import kernel_plant
 from orthosis_sim.closed_loop import run_settings
 from orthosis_sim.closed_loop import SERIES
 from orthosis_sim.closed_loop import simulate
@@ -80,13 +83,54 @@ def test_the_compiled_sub_step_equals_the_plant_from_any_state():
                 tau = rng.uniform(-30.0, 30.0)
                 want = substep(th, v, tau, 2.5e-4)
                 if P[11]:
-                    got = batch_kernel._rk4(th, v, tau, 2.5e-4, P)
+                    got = kernel_plant._rk4(th, v, tau, 2.5e-4, P)
                 else:
-                    stuck, sign = batch_kernel._stick(th, v, tau, P)
-                    th1, v1 = batch_kernel._rk4(th, v, tau - P[3] * sign, 2.5e-4, P)
-                    got = (th, 0.0) if stuck else batch_kernel._finish(
+                    stuck, sign = kernel_plant._stick(th, v, tau, P)
+                    th1, v1 = kernel_plant._rk4(th, v, tau - P[3] * sign, 2.5e-4, P)
+                    got = (th, 0.0) if stuck else kernel_plant._finish(
                         th, v, th1, v1, sign, tau, 2.5e-4, P)
                 assert got == pytest.approx(want, abs=TOLERANCE)
+
+
+@needs_numba
+def test_a_block_sub_step_equals_the_plant_run_by_run_and_alone():
+    # 13 runs (vector lanes and a remainder): friction or none, knee or none, at rest,
+    # sliding, reversing, in an end stop, and one angle beyond the kernels' range
+    rng = random.Random(6)
+    base = load_scenario('subject1')
+    controller = Controller('ntsm', {}, run_settings(base))
+    plants, states = [], []
+    for i in range(13 * 12):
+        coulomb = (0.0, 0.4, 2.0)[i % 3]
+        knee = base.plant.passive_knee if i % 2 else None
+        plants.append(replace(base.plant, coulomb=coulomb, stiction=1.5 * coulomb,
+                              passive_knee=knee))
+        th = rng.choice([rng.uniform(-0.01, 2.1), 0.0, 2.0 * math.pi / 3.0 + 1e-3])
+        th = 2.0e5 if i == 40 else th
+        states.append((th, rng.choice([0.0, rng.uniform(-0.01, 0.01), rng.uniform(-3.0, 3.0)]),
+                       rng.uniform(-30.0, 30.0)))
+    P = np.stack([batch_kernel.pack(replace(base, plant=p), controller)[0] for p in plants])
+    for first in range(0, len(plants), 13):
+        block = slice(first, first + 13)
+        got = _block_substep(P[block], states[block])
+        for r, (plant, (th, v, tau)) in enumerate(zip(plants[block], states[block])):
+            want = _make_substep(plant)(th, v, tau, 2.5e-4)
+            assert got[r] == pytest.approx(want, abs=TOLERANCE, rel=1e-12)
+            assert got[r] == _block_substep(P[first + r:first + r + 1], [(th, v, tau)])[0]
+            # a run on its own takes the scalar path (simulate): the same bits
+            assert got[r] == kernel_plant.substep_one(th, v, tau, 2.5e-4,
+                                                      tuple(P[first + r].tolist()))
+
+
+def _block_substep(P, states):
+    """Return ``kernel_plant.substep_block`` of runs ``P`` from (theta, theta_dot, tau_ext)."""
+    runs = len(states)
+    theta, theta_dot, tau = (np.array(column, dtype=float) for column in zip(*states))
+    limit = np.array([kernel_plant.angle_limit(P[r]) for r in range(runs)])
+    knee = bool((P[:, 10] != 0.0).any())
+    kernel_plant.substep_block(theta, theta_dot, tau, 2.5e-4, P, np.ascontiguousarray(P.T),
+                               knee, limit, np.empty((kernel_plant.WORK, runs)))
+    return list(zip(theta.tolist(), theta_dot.tolist()))
 
 
 @needs_numba
@@ -124,7 +168,7 @@ def test_the_compiled_human_torque_equals_the_script():
         for k in range(0, 1000, 3):
             t, v, tau_a = k * 1e-3, rng.uniform(-0.2, 0.2), rng.uniform(-30.0, 30.0)
             tau_k, tau_d = human.torque(t, 0.0, v, tau_a)
-            got = batch_kernel._human(t, v, tau_a, H, W, 0.0)
+            got = batch_kernel._human(t, v, tau_a, H, W[None], 0, len(W), 0.0)
             assert got == pytest.approx(tau_k + tau_d, abs=TOLERANCE)
 
 
@@ -135,7 +179,7 @@ from orthosis_sim.batch import Case, simulate_batch
 from orthosis_sim.closed_loop import simulate
 from orthosis_sim.scenario import load_scenario
 one = simulate('subject1', 'ntsm', duration=0.5)
-two = simulate_batch([Case(load_scenario('dummy'), 'pid', {{}}, 0.5)])
+two = simulate_batch([Case(load_scenario('dummy'), 'pid', {{}}, 0.5)], ('e',))
 print(repr(float(one.e[-1])), repr(float(two[0].e[-1])))
 """
 
@@ -163,3 +207,24 @@ def test_with_numba_the_compiled_loop_runs_silently(capsys):
     assert batch_kernel.enabled()
     simulate('dummy', duration=0.1)
     assert 'orthosis_ntsm:' not in capsys.readouterr().err
+
+
+@needs_numba
+@pytest.mark.parametrize('seed', [0, 1, 77, 2 ** 32 + 5])
+def test_the_compiled_encoder_jitter_is_pythons_random_gauss_to_1e15(seed):
+    # cos and sin of Box-Muller by fastmath's kernels: a few ulps, see kernel_noise
+    rng = random.Random(seed)
+    for count in (20001, 1000):
+        want = np.array([rng.gauss(0.0, 0.3) for _ in range(count)])
+        got = kernel_noise.gauss_table(seed, count, 0.3)
+        np.testing.assert_allclose(got, want, rtol=1e-15, atol=0.0)
+        assert np.mean(got == want) > 0.5
+        rng.seed(seed)
+
+
+@needs_numba
+@pytest.mark.parametrize('period', [1e-3, 2.5e-3])
+def test_the_compiled_human_noise_is_the_scripts_to_the_bit(period):
+    human = HumanTorque(noise_std=0.4, noise_seed=9, noise_period=period)
+    got = kernel_noise.human_table(human, 9001, 1e-3)
+    assert got.tolist() == [human.noise(k * 1e-3) for k in range(9001)]
