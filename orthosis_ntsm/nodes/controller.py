@@ -10,15 +10,15 @@ publishes ``current_command`` (its ``command_message`` form) and ``controller_st
 serialized. Sim time follows the pending-tick rule (:mod:`orthosis_ntsm.core.lockstep`), its
 ticks from /clock or (``tick_source:=joint_states``) the joint_states stamps; in real time a
 tick never waits (:mod:`orthosis_ntsm.ros.ticker`). Parameter changes are checked by the core
-and act at the next tick; start-only ones are refused. Watchdogs on the steady
-clock (:mod:`orthosis_ntsm.ros.controller_watchdogs`) latch FAULT when joint states and ticks
-stop (``state_stalled``) or a second publisher appears on ``current_command``.
+and act at the next tick; start-only ones are refused. Watchdogs on the steady clock
+(:mod:`orthosis_ntsm.ros.controller_watchdogs`) latch FAULT when joint states and ticks stop
+(``state_stalled``) or a second publisher appears on ``current_command``.
 
 A managed (lifecycle) node (:mod:`orthosis_ntsm.ros.controller_lifecycle`, doc/nodes.md):
-configure checks the parameters and creates the interfaces, activate enables with the
-checks of ``~/enable``, deactivate gives 0 A on the next tick. A latched FAULT or ESTOP is
-never cleared by a transition alone, only by ``~/enable true`` with fresh valid data.
-``autostart`` configures at once and activates as soon as the checks pass.
+configure checks the parameters and creates the interfaces, activate enables with the checks
+of ``~/enable``, deactivate gives 0 A on the next tick. A latched FAULT or ESTOP is never
+cleared by a transition alone, only by ``~/enable true`` with fresh valid data. ``autostart``
+configures at once and activates as soon as the checks pass.
 """
 
 from __future__ import annotations
@@ -231,9 +231,9 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
         # read after them, so no state taken now is newer than the tick that judges it.
         self._take_inputs()
         t_ns = self._clock_ns()
-        # The ticker ignores a /clock value published again, but fires on any jump back;
-        # a jump back into ticks already handled (a stale /clock, not a restart from
-        # time_origin) gives no second command: one command per period, always.
+        # The ticker ignores a /clock value published again, but fires on any jump back; a
+        # jump back into ticks already handled (a stale /clock, not a restart from time_origin)
+        # gives no second command: one command per period, always.
         if self._loop.tick(t_ns, time.monotonic()) is TickDecision.RUN:
             self._complete(t_ns)
 
@@ -291,10 +291,9 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
 
 main = ros_node_main.entry_point(
     CONTROLLER_NODE,
-    'NTSM (or P/PI/PD/PID) current controller of the knee orthosis: '
-    'subscribes joint_states, reference and estop, publishes '
-    'current_command, controller_state and /diagnostics; service ~/enable; a lifecycle '
-    'node (~/change_state, ~/get_state).',
+    'NTSM (or P/PI/PD/PID) current controller of the knee orthosis: subscribes joint_states, '
+    'reference and estop, publishes current_command, controller_state and /diagnostics; '
+    'service ~/enable; a lifecycle node (~/change_state, ~/get_state).',
     CONTROLLER_SPECS, ControllerNode, on_exit=lifecycle.finalize)
 """Run the node until Ctrl-C, SIGTERM or an external shutdown."""
 
