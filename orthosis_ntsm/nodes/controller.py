@@ -225,10 +225,9 @@ class ControllerNode(ControllerLifecycle, ControllerWatchdogs, LifecycleNode):
         if not self._loop.commanding:    # inactive: no command (lock-step: run at activate)
             self._held_ns = self._clock_ns() if self._lockstep else None
             return
-        # Inputs already delivered but not yet dispatched go first: after this process was
-        # itself busy (a long callback, the scheduler) the newest joint state is judged,
-        # not the one from before the pause, which would look stale. The tick's time is
-        # read after them, so no state taken now is newer than the tick that judges it.
+        # Inputs delivered but not yet dispatched go first (after a pause of this process the
+        # newest joint state is judged, not one from before it); the tick's time is read after
+        # them, so no state taken now is newer than the tick that judges it.
         self._take_inputs()
         t_ns = self._clock_ns()
         # The ticker ignores a /clock value published again, but fires on any jump back; a
