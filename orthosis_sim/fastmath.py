@@ -20,6 +20,11 @@ written, so a lane gives the same bits whichever batch it is in and on the scala
 
 Without numba the same functions run as plain Python (for the tests); nothing else uses
 them then.
+
+fdlibm's notice, kept as it asks for the polynomials and constants taken from it:
+Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved. Developed at SunSoft, a
+Sun Microsystems, Inc. business. Permission to use, copy, modify, and distribute this
+software is freely granted, provided that this notice is preserved.
 """
 
 from __future__ import annotations
