@@ -57,8 +57,8 @@ RECORDED_TIMEOUT = 30.0
 Lock-step: the longest wait [s] after the last step for the recorder to report it.
 
 The simulator may run up to its ``recorder_lead`` (250 ms of sim time) ahead of the recorder,
-so the nodes stop only once ``recorder_progress`` (the slowest per-step topic's newest log
-time, :class:`orthosis_ntsm.bag.log_time.StepProgress`) has reached the last step. A
+so the nodes stop only once ``recorder_progress`` (how far the slowest per-step topic is
+recorded, :class:`orthosis_ntsm.bag.log_time.StepProgress`) has reached the last step. A
 recorder that does not get there in this time is named, and the bag check then says what is
 missing.
 """
