@@ -246,3 +246,20 @@ def test_under_the_node_spin_loop_the_ticks_are_driven_on_the_grid_and_callbacks
         assert len(slow_ticks) >= 10 and not any(slow_ticks)   # about 30
     finally:
         wall.node.destroy_node()
+
+
+def test_a_stamp_ticker_on_the_wall_clock_is_driven_as_a_clock_ticker_is(rclpy_context):
+    # tick_source:=joint_states off sim time: the spin loop drives its ticks, no rclpy timer.
+    from orthosis_ntsm.ros.ticker import StampTicker
+    from orthosis_ntsm.ros.ticker import TickDriver
+    node = rclpy.create_node('stamp_ticker_test', context=rclpy_context)
+    try:
+        ticker = StampTicker(node, 1e-3, lambda: None)
+        driver = TickDriver.of(node)
+        assert ticker in driver.tickers
+        driver.start()
+        assert ticker.driven and ticker._timer is None
+        driver.stop()
+        assert not ticker.driven and ticker._timer is not None
+    finally:
+        node.destroy_node()

@@ -326,13 +326,16 @@ class ClockTicker:
         self.cancel()
         self.sim_time = sim_time
         if sim_time:
-            threshold = JumpThreshold(min_forward=Duration(nanoseconds=1),
-                                      min_backward=Duration(nanoseconds=-1),
-                                      on_clock_change=False)
-            self._jump = self._node.get_clock().create_jump_callback(
-                threshold, post_callback=self._on_jump)
+            self._start_sim()
         else:
             self._start_wall()
+
+    def _start_sim(self) -> None:
+        """Start the sim-time ticks: a jump callback on the node's ROS clock."""
+        threshold = JumpThreshold(min_forward=Duration(nanoseconds=1),
+                                  min_backward=Duration(nanoseconds=-1), on_clock_change=False)
+        self._jump = self._node.get_clock().create_jump_callback(
+            threshold, post_callback=self._on_jump)
 
     def cancel(self) -> None:
         """Stop ticking."""
@@ -383,16 +386,9 @@ class StampTicker(ClockTicker):
         self._stamp_ns: int | None = None
         super().__init__(*args, **kwargs)
 
-    def set_sim_time(self, sim_time: bool) -> None:
-        """Tick on the stamps :meth:`saw` is given (``True``) or on an rclpy timer."""
-        if sim_time == self.sim_time:
-            return
-        self.cancel()
-        self.sim_time = sim_time
-        if sim_time:
-            self._node._time_source.detach_node()   # rclpy's /clock subscription goes
-        else:
-            self._timer = self._wall_timer()
+    def _start_sim(self) -> None:
+        """Start the sim-time ticks: on the stamps :meth:`saw` is given, with no /clock."""
+        self._node._time_source.detach_node()   # rclpy's /clock subscription goes
 
     def saw(self, stamp_ns: int) -> None:
         """Sim time: the node's clock moves to ``stamp_ns``; tick if that reaches a tick."""
