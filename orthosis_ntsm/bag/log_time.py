@@ -45,6 +45,35 @@ def leading_time_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
+class ClockHistory:
+    """/clock values by the wall time they were sent or received: a step function of it."""
+
+    def __init__(self) -> None:
+        """Start with no /clock."""
+        self._wall: list[int] = []
+        self._sim: list[int] = []
+
+    def add(self, wall_ns: int, sim_ns: int) -> None:
+        """Note ``sim_ns`` from ``wall_ns`` on (a wall time before the last counts as it)."""
+        if self._wall and wall_ns < self._wall[-1]:
+            wall_ns = self._wall[-1]
+        self._wall.append(wall_ns)
+        self._sim.append(sim_ns)
+        if len(self._wall) > 2 * CLOCK_HISTORY:
+            del self._wall[:CLOCK_HISTORY]
+            del self._sim[:CLOCK_HISTORY]
+
+    def at(self, wall_ns: int) -> int | None:
+        """Return the newest /clock [ns] noted at or before ``wall_ns``; None if none."""
+        index = bisect_right(self._wall, wall_ns)
+        return self._sim[index - 1] if index else None
+
+    @property
+    def first(self) -> int | None:
+        """Return the oldest /clock kept [ns]; None before any."""
+        return self._sim[0] if self._sim else None
+
+
 def is_per_step(topic: str) -> bool:
     """Return True for a topic of :data:`PER_STEP_TOPICS` in any namespace."""
     return topic.rsplit('/', 1)[-1] in PER_STEP_TOPICS
@@ -74,21 +103,13 @@ class StepProgress:
         self.newest: dict[str, int] = {}
         """Topic -> the log time [ns] of its newest message written."""
         self._sent: dict[str, int] = {}
-        self._clock_sent: list[int] = []
-        self._clock_sim: list[int] = []
+        self._clocks = ClockHistory()   # by send time
 
     def clocks(self, sent_ns: list[int | None], sim_ns: list[int]) -> None:
         """Note /clock messages in order: ``sim_ns[i]`` sent at ``sent_ns[i]`` (wall [ns])."""
         for sent, sim in zip(sent_ns, sim_ns):
-            if sent is None:
-                continue
-            if self._clock_sent and sent < self._clock_sent[-1]:
-                sent = self._clock_sent[-1]
-            self._clock_sent.append(sent)
-            self._clock_sim.append(sim)
-        if len(self._clock_sent) > 2 * CLOCK_HISTORY:
-            del self._clock_sent[:CLOCK_HISTORY]
-            del self._clock_sim[:CLOCK_HISTORY]
+            if sent is not None:
+                self._clocks.add(sent, sim)
 
     def wrote(self, topic: str, log_ns: int, sent_ns: int | None) -> None:
         """Note the newest message of ``topic`` written: its log time and send time [ns]."""
@@ -101,10 +122,8 @@ class StepProgress:
         sent = self._sent.get(topic)
         if not self.sim_time or sent is None:
             return self.newest[topic]
-        index = bisect_right(self._clock_sent, sent)
-        if index:
-            return self._clock_sim[index - 1]
-        return self._clock_sim[0] if self._clock_sim else None   # sent before sim time began
+        sim = self._clocks.at(sent)
+        return self._clocks.first if sim is None else sim   # first: sent before sim time began
 
     def at(self) -> int | None:
         """Return the progress [ns]; None before anything was written."""
@@ -126,20 +145,13 @@ class ReceiveClock:
     def __init__(self, sim_time: bool) -> None:
         """Map onto sim time when ``sim_time``, else log the wall receive time."""
         self.sim_time = sim_time
-        self._received: list[int] = []
-        self._sim: list[int] = []
+        self._clocks = ClockHistory()   # by receive time
         self._last: dict[object, int] = {}
         self._held: list[tuple[object, Any]] = []
 
     def on_clock(self, received_ns: int, sim_ns: int) -> None:
         """Note a /clock message: ``sim_ns`` is the clock's value from ``received_ns`` on."""
-        if self._received and received_ns < self._received[-1]:
-            received_ns = self._received[-1]
-        self._received.append(received_ns)
-        self._sim.append(sim_ns)
-        if len(self._received) > 2 * CLOCK_HISTORY:
-            del self._received[:CLOCK_HISTORY]
-            del self._sim[:CLOCK_HISTORY]
+        self._clocks.add(received_ns, sim_ns)
 
     def log_ns(self, topic: object, received_ns: int,
                clock_now: Callable[[], int] = lambda: 0) -> int | None:
@@ -151,10 +163,11 @@ class ReceiveClock:
         that is 0 too (sim time has not started): the caller :meth:`hold` s the message.
         """
         if self.sim_time:
-            index = bisect_right(self._received, received_ns)
-            t = self._sim[index - 1] if index else clock_now()
-            if not index and t <= 0:
-                return None
+            t = self._clocks.at(received_ns)
+            if t is None:
+                t = clock_now()
+                if t <= 0:
+                    return None
         else:
             t = received_ns
         return self._monotonic(topic, t)
@@ -212,8 +225,10 @@ class ReceiveClock:
         Before any /clock, nothing is released unless ``fallback_ns`` is given (a recorder
         closing with no /clock ever received logs them there).
         """
-        if not self._held or (not self._sim and fallback_ns is None):
+        start = self._clocks.first
+        if start is None:
+            start = fallback_ns
+        if not self._held or start is None:
             return []
-        start = self._sim[0] if self._sim else fallback_ns
         held, self._held = self._held, []
         return [(topic, self._monotonic(topic, start), item) for topic, item in held]
