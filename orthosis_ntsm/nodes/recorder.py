@@ -191,10 +191,10 @@ class BagRecorder(Node):
         self.get_logger().info(f'recording {topic} ({msgtype})')
 
     def _on_clock(self, batch: list[tuple[bytes, dict]]) -> None:
-        for data, info in batch:
-            self._receive_clock.on_clock(info['received_timestamp'], clock_sim_ns(data))
-        self._progress.clocks([info.get('source_timestamp') or None for _, info in batch],
-                              [clock_sim_ns(data) for data, _ in batch])
+        sims = [clock_sim_ns(data) for data, _ in batch]
+        for (_, info), sim in zip(batch, sims):
+            self._receive_clock.on_clock(info['received_timestamp'], sim)
+        self._progress.clocks([info.get('source_timestamp') or None for _, info in batch], sims)
         self._release_held()
 
     def _release_held(self, fallback_ns: int | None = None) -> None:
