@@ -106,3 +106,15 @@ def test_the_identification_multisine_passes_the_reference_guard_as_the_runner_s
             previous = previous._replace(now=now - period)
             assert check_reference_step(seen, previous, 2.0, period) is None, now
         previous = seen
+
+
+@pytest.mark.parametrize('duration', [0.0, 0.5, 2.0])
+def test_the_elementwise_quintic_ramp_equals_the_scalar_one_at_every_sample(duration):
+    # MultisineReference checks its peak speed with the numpy twin of _smoothstep (which the
+    # compiled loop compiles as written): the two must agree, ends and inside alike.
+    from orthosis_ntsm.core.reference import _smoothstep
+    from orthosis_ntsm.core.reference import _smoothstep_array
+    t = np.concatenate([np.linspace(-0.5, 2.5, 601), [0.0, duration]])
+    arrays = _smoothstep_array(t, duration)
+    for i, x in enumerate(t):
+        assert tuple(a[i] for a in arrays) == _smoothstep(float(x), duration), x
